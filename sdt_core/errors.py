@@ -1,0 +1,25 @@
+"""One exception family for the whole core: every message names the bad value and what was expected."""
+
+
+class SdtError(Exception):
+    """Base class of every error the core raises on purpose (bad input, bad file, bad setting)."""
+
+
+class AudioError(SdtError):
+    """An audio file that cannot be read or used: unreadable, empty, too short, too long, non-finite."""
+
+
+class KeypointError(SdtError):
+    """Keypoint arrays or statistics of the wrong shape or content."""
+
+
+class CheckpointError(SdtError):
+    """A model file that is missing, malformed, of an unknown version, or does not fit the model."""
+
+
+class ConfigError(SdtError):
+    """A configuration key or value that does not exist or is out of range."""
+
+
+class TemplateError(SdtError):
+    """A template request that the model cannot satisfy (row out of range, wrong vector size, ...)."""
