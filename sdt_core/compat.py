@@ -53,7 +53,8 @@ def read_reference_state(path: str | Path) -> dict[str, torch.Tensor]:
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # the unpickler reports many kinds of errors; all mean "not a usable checkpoint"
-        raise CheckpointError(f"cannot read {path} as a reference checkpoint (torch.load, weights_only): {exc}") from exc
+        raise CheckpointError(f"cannot read {path} as a reference checkpoint (torch.load, weights_only): "
+                              f"{exc}") from exc
     if not isinstance(ckpt, dict) or "model_state_dict" not in ckpt:
         keys = sorted(ckpt) if isinstance(ckpt, dict) else type(ckpt).__name__
         raise CheckpointError(f"{path} is not a reference checkpoint: no 'model_state_dict' (found {keys})")
@@ -74,7 +75,8 @@ def _rename(state: dict[str, torch.Tensor], rules: list, source: Path) -> dict[s
         else:
             unknown.append(key)
     if unknown:
-        raise CheckpointError(f"{source}: keys this loader does not know: {unknown[:8]}{' ...' if len(unknown) > 8 else ''}")
+        more = " ..." if len(unknown) > 8 else ""
+        raise CheckpointError(f"{source}: keys this loader does not know: {unknown[:8]}{more}")
     return out
 
 
@@ -125,7 +127,8 @@ def load_reference(generator_ckpt: str | Path, vae_ckpt: str | Path | None = Non
     _check_mel_buffers(gen_state, generator_ckpt)
     gen_cfg = _generator_config(gen_state, generator_ckpt)
     weights = _rename(gen_state, _GENERATOR_KEYS, generator_ckpt)
-    vae_cfg = _vae_config(gen_state, "pose_encoder.blocks") if "pose_encoder.blocks.0.conv.weight" in gen_state else None
+    has_encoder = "pose_encoder.blocks.0.conv.weight" in gen_state
+    vae_cfg = _vae_config(gen_state, "pose_encoder.blocks") if has_encoder else None
     kind = "bp" if "templates.table" in weights else "none"
     vae_decoder = False
 

@@ -13,6 +13,7 @@ Array conventions used throughout the project:
 
 from __future__ import annotations
 
+import itertools
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -78,7 +79,7 @@ HAND_FINGERS: Final = {
 
 
 def _chain(points: tuple[int, ...], *, closed: bool = False) -> list[tuple[int, int]]:
-    pairs = list(zip(points[:-1], points[1:], strict=True))
+    pairs = list(itertools.pairwise(points))
     if closed:
         pairs.append((points[-1], points[0]))
     return pairs
@@ -206,8 +207,10 @@ class SpeakerStats:
                    float(scale_factor), hierarchical, name)
 
     def to_flat(self) -> dict[str, object]:
+        """The reference's flat layout, JSON-ready (stored in a model's config)."""
         return {"name": self.name, "hierarchical": self.hierarchical, "scale_factor": self.scale_factor,
-                "mean": np.asarray(self.mean).T.reshape(-1).tolist(), "std": np.asarray(self.std).T.reshape(-1).tolist()}
+                "mean": np.asarray(self.mean).T.reshape(-1).tolist(),
+                "std": np.asarray(self.std).T.reshape(-1).tolist()}
 
     @classmethod
     def from_dict(cls, d: dict) -> SpeakerStats:

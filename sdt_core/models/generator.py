@@ -32,7 +32,10 @@ class AudioEncoder(nn.Module):
         self.layers = nn.Sequential(*layers)
 
     def forward(self, mel: torch.Tensor, num_frames: int) -> torch.Tensor:
-        x = self.layers(mel.unsqueeze(1))  # (B, 1, 80, T_mel) -> (B, C, 5, T')
+        # channels-last lets oneDNN pick faster 2-D kernels here: the encoder runs ~20% faster on the CPU and
+        # the generator's output moves by ~3e-5 relative (measured against the reference vectors).
+        x = mel.unsqueeze(1).contiguous(memory_format=torch.channels_last)  # (B, 1, 80, T_mel)
+        x = self.layers(x).contiguous()  # (B, C, 5, T')
         x = F.interpolate(x, size=(1, num_frames), mode="bilinear", align_corners=False)  # (B, C, 1, T)
         return x.squeeze(2)  # (B, C, T)
 

@@ -27,13 +27,28 @@ class ChannelNorm1d(nn.Module):
         return F.layer_norm(x.transpose(1, 2), (x.shape[1],), eps=self.eps).transpose(1, 2)
 
 
+class InstanceNorm2d(nn.Module):
+    """Instance norm without affine or running stats (eps 1e-5), as ``nn.InstanceNorm2d(affine=False)``.
+
+    Computed as a group norm with one group per channel, which is the same operation and runs 3-4x faster on
+    the CPU for the audio encoder's large feature maps (measured with torch 2.13 on 2 cores).
+    """
+
+    def __init__(self, eps: float = 1e-5) -> None:
+        super().__init__()
+        self.eps = eps
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return F.group_norm(x, x.shape[1], eps=self.eps)
+
+
 def _norm(kind: Norm, channels: int, dims: int) -> nn.Module:
     if kind == "none":
         return nn.Identity()
     if kind == "bn":
         return nn.BatchNorm1d(channels) if dims == 1 else nn.BatchNorm2d(channels)
     if kind == "in":
-        return ChannelNorm1d() if dims == 1 else nn.InstanceNorm2d(channels, affine=False)
+        return ChannelNorm1d() if dims == 1 else InstanceNorm2d()
     raise ValueError(f"unknown norm {kind!r}; expected 'in', 'bn' or 'none'")
 
 
@@ -54,7 +69,7 @@ class ConvNormAct(nn.Module):
         conv_cls = nn.Conv1d if dims == 1 else nn.Conv2d
         self.conv = conv_cls(in_ch, out_ch, kernel, stride, padding, bias=False)
         self.norm = _norm(norm, out_ch, dims)
-        self.act = nn.LeakyReLU(leaky_slope) if leaky_slope is not None else nn.ReLU()
+        self.act = nn.LeakyReLU(leaky_slope, inplace=True) if leaky_slope is not None else nn.ReLU(inplace=True)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.act(self.norm(self.conv(x)))

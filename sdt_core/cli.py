@@ -1,0 +1,173 @@
+"""The ``sdt`` command line: generate, info, import-reference, bench."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+from .errors import CheckpointError, SdtError
+
+log = logging.getLogger("sdt")
+
+
+def _model_path(arg: str | None) -> Path:
+    from .paths import DEFAULT_MODEL
+
+    if arg:
+        return Path(arg)
+    if DEFAULT_MODEL.is_file():
+        return DEFAULT_MODEL
+    raise CheckpointError("no model given and no default model is installed; pass --model FILE "
+                          "(an .safetensors model, or a reference .pth converted with `sdt import-reference`)")
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .checkpoint import load_model, model_id
+    from .generate import generate_take
+    from .infer import WindowConfig
+    from .takefile import save_take
+    from .templates import TemplateChoice
+
+    model_file = _model_path(args.model)
+    model = load_model(model_file)
+    choice = TemplateChoice.parse(args.template)
+    out = Path(args.output) if args.output else Path(args.audio).with_suffix(f".take.{args.format}")
+    try:
+        windows = WindowConfig(args.window, args.overlap)
+    except ValueError as exc:
+        raise SdtError(str(exc)) from exc
+    with tqdm(total=0, unit="frame", desc="generating", disable=args.quiet, leave=False) as bar:
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+        take = generate_take(model, args.audio, template=choice, seed=args.seed, model_id=model_id(model_file),
+                             windows=windows, progress=progress)
+    save_take(take, out, args.format)
+    summary = {"output": str(out), "frames": take.num_frames, "fps": take.fps, "duration_s": round(take.duration, 3),
+               "template": take.template_info, "model_id": take.model_id}
+    print(json.dumps(summary))
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from .checkpoint import read_header
+
+    path = Path(args.model)
+    if path.suffix == ".pth":
+        from .compat import load_reference
+
+        model = load_reference(path, args.vae)
+        cfg, size, tensors = model.config, path.stat().st_size, len(model.state_dict())
+        fmt = "reference checkpoint (.pth)"
+    else:
+        header = read_header(path)
+        cfg, size, tensors, fmt = header.config, header.size_bytes, len(header.tensors), \
+            f"sdt-gestures model, format version {header.format_version}"
+    info = {
+        "file": str(path), "format": fmt, "size_bytes": size, "tensors": tensors, "name": cfg.name,
+        "template_kind": cfg.template_kind, "templates": cfg.num_templates, "template_dim": cfg.generator.template_dim,
+        "generator": {"channels": cfg.generator.channels, "norm": cfg.generator.norm,
+                      "points": cfg.generator.num_points},
+        "pose_encoder": cfg.vae is not None, "pose_decoder": cfg.vae_decoder,
+        "speaker": (cfg.speaker or {}).get("name") if cfg.speaker else None,
+        "fps": cfg.audio.fps, "sample_rate": cfg.audio.sample_rate, "notes": cfg.notes,
+    }
+    if args.json:
+        print(json.dumps(info, indent=2))
+    else:
+        for key, value in info.items():
+            print(f"{key:>15}: {value}")
+    return 0
+
+
+def cmd_import_reference(args: argparse.Namespace) -> int:
+    from .checkpoint import save_model
+    from .compat import load_reference
+    from .keypoints import load_reference_speaker_stats
+    from .paths import SPEAKER_STATS
+
+    stats = None
+    if args.speaker:
+        stats = load_reference_speaker_stats(args.stats or SPEAKER_STATS, args.speaker)
+    model = load_reference(args.checkpoint, args.vae, speaker=stats, name=args.name)
+    out = save_model(model, args.output, half=args.half)
+    print(json.dumps({"output": str(out), "template_kind": model.config.template_kind,
+                      "templates": model.num_templates, "speaker": args.speaker}))
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import run_benchmark
+
+    run_benchmark(model_path=args.model, seconds=args.seconds, long_minutes=args.long_minutes,
+                  output=args.output)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sdt", description="Speech -> 2D upper-body gesture keypoints (SDT).")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    g = sub.add_parser("generate", help="speech audio -> a take of keypoints (.npz or .json)")
+    g.add_argument("audio", help="speech file: wav, flac, ogg or mp3, any sample rate and channel count")
+    g.add_argument("-o", "--output", help="take file to write (default: next to the audio, .take.npz)")
+    g.add_argument("-m", "--model", help="model file (.safetensors); default: the shipped default model")
+    g.add_argument("-t", "--template", default="random",
+                   help="random | row:I | blend:I:J:W | vector:FILE | normal (default: random)")
+    g.add_argument("-s", "--seed", type=int, help="seed of the take; the same audio, model and seed give the "
+                   "same take (default: a fresh seed, printed and stored)")
+    g.add_argument("--format", choices=("npz", "json"), default="npz", help="take file format")
+    g.add_argument("--window", type=int, default=360, help="longest generator window in frames (default 360 = 24 s)")
+    g.add_argument("--overlap", type=int, default=30, help="minimum overlap of windows in frames (default 30)")
+    g.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    g.set_defaults(func=cmd_generate)
+
+    i = sub.add_parser("info", help="describe a model file (ours or a reference .pth)")
+    i.add_argument("model")
+    i.add_argument("--vae", help="Pose2Pose checkpoint to load with a reference .pth")
+    i.add_argument("--json", action="store_true", help="print JSON")
+    i.set_defaults(func=cmd_info)
+
+    r = sub.add_parser("import-reference", help="convert reference checkpoints (.pth) to our format")
+    r.add_argument("checkpoint", help="Voice2Pose checkpoint (sdt_bp, sdt_vae or s2g)")
+    r.add_argument("-o", "--output", required=True, help="model file to write (.safetensors)")
+    r.add_argument("--vae", help="Pose2Pose checkpoint: FTD encoder, decoder, and SDT-VAE's template table")
+    r.add_argument("--speaker", help="speaker whose statistics map the output to pixels (e.g. oliver)")
+    r.add_argument("--stats", help="statistics table (default: the reference's, shipped in the package)")
+    r.add_argument("--name", help="model name stored in the file (default: the checkpoint's file name)")
+    r.add_argument("--half", action="store_true", help="store weights as float16")
+    r.set_defaults(func=cmd_import_reference)
+
+    b = sub.add_parser("bench", help="measure load time, speed, memory and convolution efficiency")
+    b.add_argument("-m", "--model", help="model file (default: the shipped default model)")
+    b.add_argument("--seconds", type=float, default=60.0, help="speech length of the speed test (default 60)")
+    b.add_argument("--long-minutes", type=float, default=30.0, help="speech length of the memory test (default 30)")
+    b.add_argument("-o", "--output", help="also write the figures as JSON here")
+    b.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(message)s")
+    start = time.perf_counter()
+    try:
+        code = args.func(args)
+    except SdtError as exc:
+        print(f"sdt {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    log.debug("%s took %.2f s", args.command, time.perf_counter() - start)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
