@@ -57,9 +57,13 @@ def read_header(path: str | Path) -> CheckpointHeader:
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"model file not found: {path}")
+    hint = " (a reference .pth? convert it with `sdt import-reference`)"
     try:
         with path.open("rb") as f:
-            n = int.from_bytes(f.read(8), "little")
+            head = f.read(8)
+            if head[:4] == b"PK\x03\x04":  # a zip: torch.save's format
+                raise CheckpointError(f"{path} is a torch checkpoint, not an sdt-gestures model file{hint}")
+            n = int.from_bytes(head, "little")
             if not 0 < n < 100_000_000:
                 raise ValueError(f"header length {n} is implausible")
             header = json.loads(f.read(n))
@@ -67,8 +71,7 @@ def read_header(path: str | Path) -> CheckpointHeader:
         raise CheckpointError(f"{path} is not an sdt-gestures model file (safetensors): {exc}") from exc
     meta = header.pop("__metadata__", None) or {}
     if meta.get("format") != FORMAT_NAME:
-        hint = " (a reference .pth? convert it with `sdt import-reference`)" if path.suffix == ".pth" else ""
-        raise CheckpointError(f"{path} is not an sdt-gestures model file{hint}")
+        raise CheckpointError(f"{path} is not an sdt-gestures model file{hint if path.suffix == '.pth' else ''}")
     version = int(meta.get("format_version", "0"))
     if version != FORMAT_VERSION:
         raise CheckpointError(f"{path} has format version {version}; this build reads version {FORMAT_VERSION}")

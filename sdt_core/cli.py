@@ -1,4 +1,4 @@
-"""The ``sdt`` command line: generate, info, import-reference, bench."""
+"""The ``sdt`` command line: generate, preview, demo, info, import-reference, bench."""
 
 from __future__ import annotations
 
@@ -103,6 +103,27 @@ def cmd_import_reference(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_preview(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .preview import render_video
+    from .takefile import load_take
+
+    take = load_take(args.take)
+    out = Path(args.output) if args.output else Path(args.take).with_suffix(".mp4")
+    with tqdm(total=take.num_frames, unit="frame", desc="drawing", disable=args.quiet, leave=False) as bar:
+        render_video(take, out, progress=lambda done, _total: bar.update(done - bar.n))
+    print(json.dumps({"output": str(out), "frames": take.num_frames}))
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
+    run_demo(Path(args.out), seed=args.seed)
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_benchmark
 
@@ -145,6 +166,17 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--name", help="model name stored in the file (default: the checkpoint's file name)")
     r.add_argument("--half", action="store_true", help="store weights as float16")
     r.set_defaults(func=cmd_import_reference)
+
+    p = sub.add_parser("preview", help="draw a take as a 2-D skeleton video (.mp4)")
+    p.add_argument("take", help="take file (.npz or .json)")
+    p.add_argument("-o", "--output", help="video to write (default: beside the take, .mp4)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_preview)
+
+    d = sub.add_parser("demo", help="the whole product on the bundled speech: take, preview video, summary")
+    d.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+    d.add_argument("-s", "--seed", type=int, default=0, help="seed of the demo take (default 0)")
+    d.set_defaults(func=cmd_demo)
 
     b = sub.add_parser("bench", help="measure load time, speed, memory and convolution efficiency")
     b.add_argument("-m", "--model", help="model file (default: the shipped default model)")

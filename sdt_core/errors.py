@@ -23,3 +23,7 @@ class ConfigError(SdtError):
 
 class TemplateError(SdtError):
     """A template request that the model cannot satisfy (row out of range, wrong vector size, ...)."""
+
+
+class DataError(SdtError):
+    """A training-data file or folder that is missing, malformed or unusable (index CSV, clip npz, raw video)."""
