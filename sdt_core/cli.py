@@ -72,9 +72,10 @@ def cmd_info(args: argparse.Namespace) -> int:
             f"sdt-gestures model, format version {header.format_version}"
     info = {
         "file": str(path), "format": fmt, "size_bytes": size, "tensors": tensors, "name": cfg.name,
-        "template_kind": cfg.template_kind, "templates": cfg.num_templates, "template_dim": cfg.generator.template_dim,
-        "generator": {"channels": cfg.generator.channels, "norm": cfg.generator.norm,
-                      "points": cfg.generator.num_points},
+        "template_kind": cfg.template_kind, "templates": cfg.num_templates, "template_frames": cfg.template_frames,
+        "generator": ({"channels": cfg.generator.channels, "norm": cfg.generator.norm,
+                       "points": cfg.generator.num_points, "template_dim": cfg.generator.template_dim}
+                      if cfg.generator else None),
         "pose_encoder": cfg.vae is not None, "pose_decoder": cfg.vae_decoder,
         "speaker": (cfg.speaker or {}).get("name") if cfg.speaker else None,
         "fps": cfg.audio.fps, "sample_rate": cfg.audio.sample_rate, "notes": cfg.notes,
@@ -124,6 +125,47 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_prepare(args: argparse.Namespace) -> int:
+    from .dataset.prepare import PrepareConfig, prepare_speaker
+
+    config = PrepareConfig(start_frame=args.start_frame, stride=args.stride, train_fraction=args.train_fraction,
+                           idle_clips=args.idle_clips, max_shoulder_deviation=args.max_shoulder_deviation)
+    report = prepare_speaker(args.raw, args.root, args.speaker, config, progress=not args.quiet)
+    print(report.summary())
+    return 0
+
+
+def cmd_check_data(args: argparse.Namespace) -> int:
+    from .dataset.layout import scan
+
+    usable, problems = scan(args.root, args.speaker)
+    for record, reason in problems:
+        print(f"{record.where()}: {reason}")
+    print(json.dumps({"usable": len(usable), "problems": len(problems)}))
+    return 1 if problems else 0
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from .training.config import load_config
+    from .training.loop import train
+
+    if args.resume:
+        if args.config or args.set:
+            raise SdtError("--resume continues a run with its saved config; give no CONFIG or --set with it")
+        final = train(None, resume=Path(args.resume), progress=not args.quiet)  # type: ignore[arg-type]
+    else:
+        final = train(load_config(args.config, args.set or []), progress=not args.quiet)
+    print(json.dumps({"model": str(final)}))
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from .evaluate import run_evaluation
+
+    run_evaluation(args.checkpoints, args.data, args.speaker, args.vae, out_dir=args.out, seed=args.seed)
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_benchmark
 
@@ -146,7 +188,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("-s", "--seed", type=int, help="seed of the take; the same audio, model and seed give the "
                    "same take (default: a fresh seed, printed and stored)")
     g.add_argument("--format", choices=("npz", "json"), default="npz", help="take file format")
-    g.add_argument("--window", type=int, default=360, help="longest generator window in frames (default 360 = 24 s)")
+    g.add_argument("--window", type=int, default=360,
+                   help="longest generator window in frames (default 360 = 24 s)")
     g.add_argument("--overlap", type=int, default=30, help="minimum overlap of windows in frames (default 30)")
     g.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     g.set_defaults(func=cmd_generate)
@@ -177,6 +220,41 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     d.add_argument("-s", "--seed", type=int, default=0, help="seed of the demo take (default 0)")
     d.set_defaults(func=cmd_demo)
+
+    pr = sub.add_parser("prepare", help="raw per-video keypoints + audio -> cleaned 64-frame training clips")
+    pr.add_argument("raw", help="folder of <video>.npz (pose (N, 3, 137) at 15 fps) + <video>.wav/.flac")
+    pr.add_argument("--root", required=True, help="dataset root to write (the folder holding speaker folders)")
+    pr.add_argument("--speaker", required=True, help="speaker folder name")
+    pr.add_argument("--start-frame", type=int, default=0, help="first frame of the first clip (default 0)")
+    pr.add_argument("--stride", type=int, default=5, help="frames between clip starts (default 5)")
+    pr.add_argument("--train-fraction", type=float, default=0.8, help="share of each video's clips for training")
+    pr.add_argument("--idle-clips", type=int, default=13, help="clips left out between train and dev (default 13)")
+    pr.add_argument("--max-shoulder-deviation", type=float, default=0.5,
+                    help="drop frames whose shoulder width is this far from the video's median (default 0.5)")
+    pr.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    pr.set_defaults(func=cmd_prepare)
+
+    cd = sub.add_parser("check-data", help="list the unusable clips of a prepared speaker")
+    cd.add_argument("root")
+    cd.add_argument("speaker")
+    cd.set_defaults(func=cmd_check_data)
+
+    t = sub.add_parser("train", help="train a variant (none, bp, bp-frame, vae, sdt-vae); torchrun for DDP")
+    t.add_argument("config", nargs="?", help="training config (.toml or .json); omitted: the defaults")
+    t.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a config key, dotted for sections (e.g. --set optim.lr=3e-4); repeatable")
+    t.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its newest checkpoint")
+    t.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    t.set_defaults(func=cmd_train)
+
+    e = sub.add_parser("evaluate", help="L2, E_lip and FTD of checkpoints on a dataset's dev split, side by side")
+    e.add_argument("checkpoints", nargs="+", help="model files (.safetensors)")
+    e.add_argument("--data", required=True, help="dataset root (the folder holding speaker folders)")
+    e.add_argument("--speaker", required=True, help="speaker folder name")
+    e.add_argument("--vae", required=True, help="pose VAE trained on this dataset's train split (for FTD)")
+    e.add_argument("--out", help="folder for results.csv, results.md, results.json and template_pca.png")
+    e.add_argument("-s", "--seed", type=int, default=0, help="seed of the random template draws (default 0)")
+    e.set_defaults(func=cmd_evaluate)
 
     b = sub.add_parser("bench", help="measure load time, speed, memory and convolution efficiency")
     b.add_argument("-m", "--model", help="model file (default: the shipped default model)")
