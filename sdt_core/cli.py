@@ -150,9 +150,10 @@ def cmd_train(args: argparse.Namespace) -> int:
     from .training.loop import train
 
     if args.resume:
-        if args.config or args.set:
-            raise SdtError("--resume continues a run with its saved config; give no CONFIG or --set with it")
-        final = train(None, resume=Path(args.resume), progress=not args.quiet)  # type: ignore[arg-type]
+        if args.config:
+            raise SdtError("--resume continues a run with its saved config; give no CONFIG with it")
+        overrides = dict(item.partition("=")[::2] for item in args.set or [])
+        final = train(None, resume=Path(args.resume), overrides=overrides, progress=not args.quiet)
     else:
         final = train(load_config(args.config, args.set or []), progress=not args.quiet)
     print(json.dumps({"model": str(final)}))

@@ -61,7 +61,8 @@ class ModelConfig:
     template_kind: TemplateKind = "bp"  # which table the template bank came from
     num_templates: int = 0  # rows of the template bank (training clips)
     audio: AudioConfig = field(default_factory=AudioConfig)
-    generator: GeneratorConfig = field(default_factory=GeneratorConfig)
+    generator: GeneratorConfig | None = field(default_factory=GeneratorConfig)  # None: a pose VAE on its own
+    template_frames: int = 0  # 0: one template per clip; F: frame-wise templates of F frames (ablation)
     vae: VAEConfig | None = None  # present when the checkpoint carries a pose encoder (FTD, template-VAE)
     vae_decoder: bool = False  # whether the pose decoder is carried too (a whole VAE, not just its encoder)
     speaker: dict[str, Any] | None = None  # SpeakerStats.to_flat(): maps model output to pixels

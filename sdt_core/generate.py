@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .audio import SAMPLE_RATE, audio_sha256, probe_audio, stream_audio
+from .errors import CheckpointError
 from .infer import WindowConfig, generate_normalised
 from .models.sdt import SDTModel
 from .takefile import Take
@@ -33,6 +34,9 @@ def generate_take(model: SDTModel, audio_path: str | Path, *, template: Template
     Returns:
         A :class:`Take` with ``(F, 121, 2)`` neck-relative pixel keypoints at the model's frame rate.
     """
+    if model.generator is None:
+        raise CheckpointError(f"model {model.config.name!r} is a pose VAE without a generator: it cannot make "
+                              "keypoints from audio")
     audio_path = Path(audio_path)
     info = probe_audio(audio_path)
     seed = new_seed() if seed is None else int(seed)

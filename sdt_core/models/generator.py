@@ -23,9 +23,10 @@ class AudioEncoder(nn.Module):
     def __init__(self, cfg: GeneratorConfig) -> None:
         super().__init__()
         norm, slope, c = cfg.norm, cfg.leaky_slope, cfg.channels
+        q, h = c // 4, c // 2  # 64 and 128 at the reference's width of 256
         spec = [  # (in, out, downsample); the last layer collapses 10 mel rows to 5 with a (6, 3) kernel
-            (1, 64, False), (64, 64, True), (64, 128, False), (128, 128, True),
-            (128, c, False), (c, c, True), (c, c, False),
+            (1, q, False), (q, q, True), (q, h, False), (h, h, True),
+            (h, c, False), (c, c, True), (c, c, False),
         ]
         layers = [ConvNormAct(i, o, dims=2, downsample=d, norm=norm, leaky_slope=slope) for i, o, d in spec]
         layers.append(ConvNormAct(c, c, dims=2, kernel=(6, 3), stride=1, padding=0, norm=norm, leaky_slope=slope))
@@ -83,13 +84,20 @@ class Generator(nn.Module):
             raise ValueError(f"the generator needs at least {MIN_FRAMES} frames per window, got {num_frames}")
         x = self.audio_encoder(mel, num_frames)  # (B, C, T)
         if self.cfg.template_dim:
-            if template is None:
-                raise ValueError(f"this generator needs a ({mel.shape[0]}, {self.cfg.template_dim}) template")
-            if template.shape != (x.shape[0], self.cfg.template_dim):
-                raise ValueError(f"template must be ({x.shape[0]}, {self.cfg.template_dim}), got "
-                                 f"{tuple(template.shape)}")
-            x = torch.cat([x, template.to(x.dtype)[:, :, None].expand(-1, -1, num_frames)], dim=1)  # (B, C+D, T)
+            x = torch.cat([x, self._template_track(template, x.shape[0], num_frames).to(x.dtype)], dim=1)
         return self.head(self.unet(x))  # (B, 2K, T)
+
+    def _template_track(self, template: torch.Tensor | None, batch: int, num_frames: int) -> torch.Tensor:
+        """Template ``(B, D)`` repeated over time, or a frame-wise ``(B, D, T')`` resampled to T -> ``(B, D, T)``."""
+        dim = self.cfg.template_dim
+        if template is None:
+            raise ValueError(f"this generator needs a ({batch}, {dim}) template")
+        if template.ndim == 2 and template.shape == (batch, dim):
+            return template[:, :, None].expand(-1, -1, num_frames)
+        if template.ndim == 3 and template.shape[:2] == (batch, dim):  # frame-wise templates (Table 1 ablation)
+            return template if template.shape[2] == num_frames else upsample_to(template, num_frames)
+        raise ValueError(f"template must be ({batch}, {dim}) or ({batch}, {dim}, frames), got "
+                         f"{tuple(template.shape)}")
 
     def forward(self, mel: torch.Tensor, template: torch.Tensor | None = None,
                 num_frames: int | None = None) -> torch.Tensor:

@@ -19,17 +19,19 @@ class SDTModel(nn.Module):
     """Speech Drives Templates.
 
     ``generator(mel, template)`` maps a mel ``(B, 80, T_mel)`` and a template ``(B, C)`` to normalised
-    hierarchical keypoints ``(B, T, 2, 121)``; ``templates`` is the table learned in training (one row per
-    training clip); ``pose_encoder`` (if present) embeds 64-frame clips for FTD and template-VAE.
+    hierarchical keypoints ``(B, T, 2, 121)`` (a pose VAE saved on its own has no generator); ``templates`` is
+    the table learned in training (one row per training clip); ``pose_encoder`` (if present) embeds 64-frame
+    clips for FTD and template-VAE, ``pose_decoder`` maps codes back to clips.
     """
 
     def __init__(self, config: ModelConfig) -> None:
         super().__init__()
         self.config = config
         self.mel = MelSpectrogram(config.audio)
-        self.generator = Generator(config.generator)
-        dim = config.generator.template_dim
-        self.templates = (TemplateBank(config.num_templates, dim, trainable=config.template_kind == "bp")
+        self.generator = Generator(config.generator) if config.generator else None
+        dim = self.template_dim
+        self.templates = (TemplateBank(config.num_templates, dim, frames=config.template_frames,
+                                       trainable=config.template_kind == "bp")
                           if dim and config.num_templates else None)
         self.pose_encoder = PoseEncoder(config.vae) if config.vae else None
         self.pose_decoder = PoseDecoder(config.vae) if config.vae and config.vae_decoder else None
@@ -37,7 +39,10 @@ class SDTModel(nn.Module):
 
     @property
     def template_dim(self) -> int:
-        return self.config.generator.template_dim
+        """Size of one template: the generator's template input, or the VAE's code size for a VAE on its own."""
+        if self.config.generator is not None:
+            return self.config.generator.template_dim
+        return self.config.vae.code_dim if self.config.vae else 0
 
     @property
     def num_templates(self) -> int:

@@ -1,0 +1,1 @@
+"""Training: typed run configs, the deterministic distributed sampler, the training loop for every variant."""

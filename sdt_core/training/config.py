@@ -1,0 +1,155 @@
+"""Typed training configuration, read from TOML or JSON and overridden with dotted ``key=value`` pairs.
+
+Defaults are the paper's: Adam 1e-4, batch 32, 100 epochs, learning rate ×0.1 at epochs 90 and 98, 32-d templates,
+L1 weight 1.0, template KL weight 0.1 (template-BP), VAE KL weight 0.1 (the reference after its fix).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, get_args, get_type_hints
+
+from ..errors import ConfigError
+
+Variant = Literal["none", "bp", "bp-frame", "vae", "sdt-vae"]
+VARIANTS: tuple[str, ...] = get_args(Variant)
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    root: str = "data/benchmark"  # folder that holds speaker folders (the S2G/SDT layout)
+    speaker: str = "benchmark"
+    num_workers: int = 0  # DataLoader workers; 0 keeps runs bit-reproducible on the CPU
+
+
+@dataclass(frozen=True)
+class OptimConfig:
+    lr: float = 1e-4
+    template_lr_scale: float = 1.0  # template-BP table: lr × this (the reference's LR_SCALING)
+    weight_decay: float = 0.0
+    milestones: tuple[int, ...] = (90, 98)  # epochs after which lr is multiplied by gamma
+    gamma: float = 0.1
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    l1: float = 1.0  # LAMBDA_REG
+    template_kl: float = 0.1  # LAMBDA_CLIP_KL, batch KL of template-BP codes
+    vae_kl: float = 0.1  # LAMBDA_KL of the pose VAE
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    variant: Variant = "bp"
+    name: str = ""  # run and model name; default: the variant
+    out_dir: str = "runs/run"
+    epochs: int = 100
+    batch_size: int = 32  # global batch, split across processes
+    template_dim: int = 32  # C
+    channels: int = 256  # generator / VAE width (the paper's 256)
+    template_frames: int = 64  # frame-wise templates: frames per row (bp-frame only)
+    vae_checkpoint: str = ""  # sdt-vae: the trained pose VAE whose code table gives the templates
+    seed: int = 0
+    max_steps: int = 0  # stop after this many optimiser steps (0: run every epoch); for smoke runs
+    validate_every: int = 1  # epochs
+    checkpoint_every: int = 1  # epochs
+    log_every: int = 20  # steps
+    data: DataConfig = field(default_factory=DataConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ConfigError(f"unknown variant {self.variant!r}; expected one of {', '.join(VARIANTS)}")
+        if self.batch_size < 2:
+            raise ConfigError("batch_size must be at least 2 (the template KL needs batch statistics)")
+        if self.epochs < 1:
+            raise ConfigError("epochs must be at least 1")
+        if self.variant == "sdt-vae" and not self.vae_checkpoint:
+            raise ConfigError("variant sdt-vae needs vae_checkpoint: the pose VAE trained on the same train split")
+
+    @property
+    def run_name(self) -> str:
+        return self.name or self.variant
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+_SECTIONS = {"data": DataConfig, "optim": OptimConfig, "loss": LossConfig}
+
+
+def _coerce(value: Any, annotation: Any, key: str) -> Any:
+    """Bring a TOML/JSON/command-line value to the field's type (strings from ``--set`` included)."""
+    origin = getattr(annotation, "__origin__", None)
+    try:
+        if annotation is bool:
+            if isinstance(value, str):
+                if value.lower() not in ("true", "false", "1", "0", "yes", "no"):
+                    raise ValueError(value)
+                return value.lower() in ("true", "1", "yes")
+            return bool(value)
+        if annotation is int:
+            return int(value)
+        if annotation is float:
+            return float(value)
+        if origin is tuple:
+            if isinstance(value, str):
+                value = [v for v in value.replace("[", "").replace("]", "").split(",") if v.strip()]
+            return tuple(int(v) for v in value)
+        if annotation is str or origin is Literal:
+            return str(value)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"config key {key!r}: cannot use {value!r} ({exc})") from exc
+    return value
+
+
+def _build(cls: type, values: dict[str, Any], where: str) -> Any:
+    hints = get_type_hints(cls)
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ConfigError(f"unknown config key(s) {[f'{where}{k}' for k in unknown]}; known in this section: "
+                          f"{sorted(known)}")
+    kwargs = {}
+    for key, value in values.items():
+        if key in _SECTIONS and cls is TrainConfig:
+            if not isinstance(value, dict):
+                raise ConfigError(f"config section {key!r} must be a table")
+            kwargs[key] = _build(_SECTIONS[key], value, f"{key}.")
+        else:
+            kwargs[key] = _coerce(value, hints[key], f"{where}{key}")
+    return cls(**kwargs)
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> TrainConfig:
+    """Read ``path`` (TOML or JSON; none: the defaults) and apply ``key=value`` overrides (dotted for sections)."""
+    values: dict[str, Any] = {}
+    if path is not None:
+        path = Path(path)
+        try:
+            text = path.read_text()
+            values = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"cannot read training config {path}: {exc}") from exc
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"override {item!r} is not key=value")
+        parts = key.strip().split(".")
+        target = values
+        for part in parts[:-1]:
+            target = target.setdefault(part, {})
+            if not isinstance(target, dict):
+                raise ConfigError(f"override {item!r}: {part!r} is not a section")
+        target[parts[-1]] = value.strip()
+    return _build(TrainConfig, values, "")
+
+
+def config_from_dict(values: dict[str, Any]) -> TrainConfig:
+    """Rebuild a config saved with :meth:`TrainConfig.to_dict` (checkpoints, ``config.json``)."""
+    return _build(TrainConfig, values, "")

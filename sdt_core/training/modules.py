@@ -1,0 +1,108 @@
+"""What is trained for each variant, as one module whose forward returns the losses (so DDP can wrap it)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.distributed as dist
+from torch import nn
+
+from ..config import GeneratorConfig, ModelConfig, VAEConfig
+from ..keypoints import SpeakerStats
+from ..models.sdt import SDTModel
+from ..models.templates import batch_kl
+from ..models.vae import PoseVAE
+from .config import TrainConfig
+
+CLIP_FRAMES = 64
+
+
+@dataclass
+class Losses:
+    total: torch.Tensor
+    l1: torch.Tensor
+    kl: torch.Tensor
+
+    def items(self) -> dict[str, float]:
+        return {"loss": self.total.item(), "l1": self.l1.item(), "kl": self.kl.item()}
+
+
+def build_model(cfg: TrainConfig, num_templates: int, stats: SpeakerStats,
+                vae_table: torch.Tensor | None = None) -> SDTModel:
+    """A fresh model for ``cfg.variant`` with ``num_templates`` rows (the usable training clips)."""
+    speaker = stats.to_flat()
+    if cfg.variant == "vae":
+        config = ModelConfig(name=cfg.run_name, template_kind="vae", num_templates=num_templates, generator=None,
+                             vae=VAEConfig(code_dim=cfg.template_dim, channels=cfg.channels), vae_decoder=True,
+                             speaker=speaker, notes=f"pose VAE trained with variant {cfg.variant}")
+        return SDTModel(config)
+    dim = 0 if cfg.variant == "none" else cfg.template_dim
+    kind = {"none": "none", "bp": "bp", "bp-frame": "bp", "sdt-vae": "vae"}[cfg.variant]
+    config = ModelConfig(name=cfg.run_name, template_kind=kind, num_templates=num_templates if dim else 0,
+                         template_frames=cfg.template_frames if cfg.variant == "bp-frame" else 0,
+                         generator=GeneratorConfig(template_dim=dim, channels=cfg.channels), speaker=speaker,
+                         notes=f"trained with variant {cfg.variant}")
+    model = SDTModel(config)
+    if cfg.variant == "sdt-vae":
+        if vae_table is None or vae_table.shape != model.templates.table.shape:
+            got = None if vae_table is None else tuple(vae_table.shape)
+            raise ValueError(f"sdt-vae needs the VAE's code table of shape {tuple(model.templates.table.shape)}, "
+                             f"got {got}")
+        with torch.no_grad():
+            model.templates.table.copy_(vae_table)
+    return model
+
+
+def _gather(x: torch.Tensor) -> torch.Tensor:
+    """Concatenate ``x`` over processes along dim 0, keeping the gradient (identity on one process)."""
+    if not (dist.is_available() and dist.is_initialized()) or dist.get_world_size() == 1:
+        return x
+    from torch.distributed.nn.functional import all_gather
+
+    return torch.cat(all_gather(x), dim=0)
+
+
+class GeneratorTraining(nn.Module):
+    """Generator variants: L1 on normalised hierarchical poses, plus the batch KL of template-BP codes."""
+
+    def __init__(self, model: SDTModel, cfg: TrainConfig) -> None:
+        super().__init__()
+        self.model, self.cfg = model, cfg
+
+    def forward(self, audio: torch.Tensor, poses: torch.Tensor, clip_index: torch.Tensor) -> Losses:
+        mel = self.model.mel(audio)  # (B, 80, 427)
+        template = self.model.templates(clip_index) if self.model.templates is not None else None
+        pred = self.model.generator(mel, template, num_frames=CLIP_FRAMES)  # (B, 64, 2, 121)
+        l1 = (pred - poses).abs().mean()
+        kl = l1.new_zeros(())
+        if self.cfg.variant in ("bp", "bp-frame"):
+            kl = batch_kl(_gather(template))  # over the global batch, so 1 and N processes agree
+        return Losses(self.cfg.loss.l1 * l1 + self.cfg.loss.template_kl * kl, l1, kl)
+
+
+class VAETraining(nn.Module):
+    """The pose VAE: L1 reconstruction + KL to N(0, I); each step writes the batch's μ into the code table."""
+
+    def __init__(self, model: SDTModel, cfg: TrainConfig) -> None:
+        super().__init__()
+        self.model, self.cfg = model, cfg
+        self.vae = PoseVAE(model.config.vae)
+        self.vae.encoder, self.vae.decoder = model.pose_encoder, model.pose_decoder
+
+    def forward(self, audio: torch.Tensor, poses: torch.Tensor, clip_index: torch.Tensor, *,
+                eps: torch.Tensor | None = None) -> Losses:
+        """``eps`` ``(B, D)``: the reparameterisation noise, drawn by the caller for the whole global batch."""
+        del audio  # the pose VAE does not hear the speech
+        posterior = self.vae.encoder(poses)
+        eps = torch.randn_like(posterior.mean) if eps is None else eps
+        recon = self.vae.decoder(posterior.mean + torch.exp(0.5 * posterior.logvar) * eps)
+        l1 = (recon - poses).abs().mean()
+        kl = posterior.kl()
+        with torch.no_grad():  # the reference's clip_code_mu buffer: the templates of template-VAE
+            self.model.templates.table[_gather(clip_index)] = _gather(posterior.mean.detach())
+        return Losses(self.cfg.loss.l1 * l1 + self.cfg.loss.vae_kl * kl, l1, kl)
+
+
+def training_module(model: SDTModel, cfg: TrainConfig) -> nn.Module:
+    return VAETraining(model, cfg) if cfg.variant == "vae" else GeneratorTraining(model, cfg)

@@ -1,0 +1,168 @@
+"""Training every variant on real keypoints and speech: losses, checkpoints, exact resume, 2-process DDP."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from sdt_core.checkpoint import load_model
+from sdt_core.dataset.prepare import prepare_speaker
+from sdt_core.errors import ConfigError, DataError
+from sdt_core.training.config import load_config
+from sdt_core.training.loop import train
+from sdt_core.training.sampler import GlobalBatchSampler
+
+from .test_prepare import _write_raw
+
+SMALL = ["channels=16", "batch_size=8", "log_every=1", "data.speaker=spk"]
+
+
+@pytest.fixture(scope="module")
+def data_root(tmp_path_factory) -> Path:
+    """Real OpenPose frames and LibriSpeech audio prepared into 151 train and 13 dev clips."""
+    base = tmp_path_factory.mktemp("train_data")
+    _write_raw(base / "raw")
+    prepare_speaker(base / "raw", base / "data", "spk")
+    return base / "data"
+
+
+def _cfg(data_root: Path, out: Path, *extra: str):
+    return load_config(None, [*SMALL, f"data.root={data_root}", f"out_dir={out}", *extra])
+
+
+def _metrics(run: Path) -> list[dict]:
+    return [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+
+
+def _weights(path: Path) -> dict[str, torch.Tensor]:
+    return load_model(path).state_dict()
+
+
+def test_config_file_overrides_and_errors(tmp_path):
+    """TOML configs take dotted overrides; unknown keys, bad values and a missing VAE are refused by name."""
+    path = tmp_path / "run.toml"
+    path.write_text('variant = "vae"\nepochs = 3\n[optim]\nlr = 3e-4\n')
+    cfg = load_config(path, ["optim.milestones=2,3", "batch_size=16"])
+    assert (cfg.variant, cfg.epochs, cfg.optim.lr, cfg.optim.milestones, cfg.batch_size) == \
+        ("vae", 3, 3e-4, (2, 3), 16)
+    with pytest.raises(ConfigError, match=r"unknown config key.*optim\.lrr"):
+        load_config(path, ["optim.lrr=1"])
+    with pytest.raises(ConfigError, match=r"'epochs'.*'many'"):
+        load_config(None, ["epochs=many"])
+    with pytest.raises(ConfigError, match="unknown variant"):
+        load_config(None, ["variant=gan"])
+    with pytest.raises(ConfigError, match="vae_checkpoint"):
+        load_config(None, ["variant=sdt-vae"])
+
+
+def test_sampler_global_batches_do_not_depend_on_process_count():
+    """Two processes' shares of each batch add up to exactly the one-process batch, and resuming skips batches."""
+    one = list(GlobalBatchSampler(50, 8, seed=3))
+    r0 = list(GlobalBatchSampler(50, 8, seed=3, rank=0, world_size=2))
+    r1 = list(GlobalBatchSampler(50, 8, seed=3, rank=1, world_size=2))
+    assert [a + b for a, b in zip(r0, r1, strict=True)] == one and len(one) == 6
+    later = GlobalBatchSampler(50, 8, seed=3)
+    later.set_epoch(0, skip_batches=4)
+    assert list(later) == one[4:]
+    later.set_epoch(1)
+    assert list(later) != one
+
+
+@pytest.mark.parametrize("variant", ["none", "bp", "bp-frame"])
+def test_generator_variants_train_and_reduce_the_loss(tmp_path, data_root, variant):
+    """Each generator variant trains, lowers its L1 loss, validates and writes a usable model."""
+    cfg = _cfg(data_root, tmp_path / variant, f"variant={variant}", "epochs=3", "optim.lr=2e-3",
+               "template_frames=16")
+    final = train(cfg, progress=False)
+    records = _metrics(tmp_path / variant)
+    l1 = [r["l1"] for r in records if "l1" in r]
+    assert len(l1) == 3 * (151 // 8)
+    assert np.mean(l1[-5:]) < np.mean(l1[:5])
+    assert sum("val_E_lip" in r for r in records) == 3
+    model = load_model(final)
+    assert model.config.template_kind == ("none" if variant == "none" else "bp")
+    if variant != "none":
+        table = model.template_table()
+        assert table.shape == ((151, 32) if variant == "bp" else (151, 32, 16))
+        assert table.abs().sum() > 0  # templates moved away from their zero start
+    if variant == "bp":
+        assert any(r["kl"] > 0 for r in records if "kl" in r)
+
+
+def test_vae_then_template_vae(tmp_path, data_root):
+    """The pose VAE fills its code table from training, and template-VAE trains with that table fixed."""
+    vae_path = train(_cfg(data_root, tmp_path / "vae", "variant=vae", "epochs=1"), progress=False)
+    vae = load_model(vae_path)
+    assert vae.generator is None and vae.pose_encoder is not None and vae.pose_decoder is not None
+    table = vae.template_table()
+    assert table.shape == (151, 32) and bool((table.abs().sum(dim=1) > 0).all())  # every clip was encoded
+    from sdt_core.dataset.torch_data import ClipDataset
+
+    clip = ClipDataset(data_root, "spk", "train")[150]
+    mu, _ = vae.vae_encode(clip["poses"][None])
+    torch.testing.assert_close(table[150], mu[0])  # the final encoder's mean of that clip
+    final = train(_cfg(data_root, tmp_path / "sdtvae", "variant=sdt-vae", "epochs=1",
+                       f"vae_checkpoint={vae_path}"), progress=False)
+    model = load_model(final)
+    assert model.config.template_kind == "vae"
+    assert torch.equal(model.template_table(), table)  # fixed, not trained
+
+
+def test_resume_is_exact(tmp_path, data_root):
+    """Stopping mid-epoch and at an epoch end, then resuming, ends with bit-identical weights."""
+    straight = train(_cfg(data_root, tmp_path / "a", "variant=bp", "epochs=2"), progress=False)
+    train(_cfg(data_root, tmp_path / "b", "variant=bp", "epochs=2", "max_steps=7"), progress=False)
+    assert json.loads((tmp_path / "b" / "checkpoints" / "last.json").read_text())["batch"] == 7
+    train(None, resume=tmp_path / "b", overrides={"max_steps": "24"}, progress=False)  # to the epoch end, then on
+    resumed = train(None, resume=tmp_path / "b", overrides={"max_steps": "0"}, progress=False)
+    a, b = _weights(straight), _weights(resumed)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    with pytest.raises(ConfigError, match="can only change"):
+        train(None, resume=tmp_path / "b", overrides={"optim.lr": "1"}, progress=False)
+
+
+@pytest.mark.slow
+def test_two_process_ddp_matches_one_process(tmp_path, data_root):
+    """torchrun with 2 CPU processes (gloo) gives the weights of a 1-process run (template KL over both shares).
+
+    Bit-equality is not on offer: a different thread count alone moves the weights by float rounding, which Adam
+    and the template KL amplify step by step (measured: ~2e-5 after 3 steps, ~3e-3 after 6). Three steps keep that
+    noise far below the change training makes, so a wrong batch split or a per-process KL would show.
+    """
+    args = [*SMALL, f"data.root={data_root}", "variant=bp", "epochs=1", "max_steps=3", "optim.lr=1e-3"]
+    one = train(load_config(None, [*args, f"out_dir={tmp_path / 'one'}"]), progress=False)
+    torchrun = shutil.which("torchrun", path=str(Path(sys.executable).parent)) or "torchrun"
+    cmd = [torchrun, "--standalone", "--nproc_per_node", "2", "-m", "sdt_core", "train", "-q"]
+    cmd += [f"--set={a}" for a in [*args, f"out_dir={tmp_path / 'two'}"]]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    result = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    a, b = _weights(one), _weights(tmp_path / "two" / "bp.safetensors")
+    for key in a:
+        torch.testing.assert_close(a[key], b[key], rtol=0, atol=1e-4, msg=key)
+    assert a["templates.table"].abs().max() > 1e-3  # training moved the templates 10x beyond the tolerance
+    assert (tmp_path / "two" / "metrics.jsonl").is_file() and not (tmp_path / "two" / "rank1").exists()
+
+
+def test_bad_clips_are_skipped_and_reported_never_trained_on(tmp_path, data_root, caplog):
+    """Broken clips are left out of training with a warning naming them; a dataset with too few clips is refused."""
+    root = tmp_path / "data"
+    shutil.copytree(data_root, root)
+    clips = sorted((root / "spk" / "clips" / "npz").glob("*.npz"))
+    bad = clips[0]
+    with np.load(bad) as z:
+        arrays = dict(z)
+    arrays["pose"][5, 0, 3] = np.nan
+    np.savez(bad, **arrays)
+    clips[1].unlink()
+    final = train(_cfg(root, tmp_path / "run", "variant=none", "epochs=1", "max_steps=2"), progress=False)
+    assert final.is_file()
+    assert bad.name in caplog.text and clips[1].name in caplog.text
+    with pytest.raises(DataError, match="fewer than one batch"):
+        train(_cfg(root, tmp_path / "run2", "variant=none", "batch_size=512"), progress=False)
