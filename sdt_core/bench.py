@@ -91,6 +91,29 @@ def generator_flops(model: SDTModel, mel: torch.Tensor, frames: int, template: t
     return float(total)
 
 
+def training_throughput(channels: int, batch_size: int = 32, steps: int = 3) -> float:
+    """Clips per second of template-BP training steps (forward, backward, Adam) on random 64-frame clips."""
+    from .config import GeneratorConfig
+    from .training.config import TrainConfig
+    from .training.modules import GeneratorTraining
+
+    torch.manual_seed(0)
+    model = SDTModel(ModelConfig(num_templates=4 * batch_size, generator=GeneratorConfig(channels=channels)))
+    module = GeneratorTraining(model, TrainConfig(channels=channels))
+    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+    audio, poses = 0.1 * torch.randn(batch_size, 68266), torch.randn(batch_size, 64, 2, 121)
+    index = torch.arange(batch_size)
+    times = []
+    for _ in range(steps + 1):  # the first step warms up
+        t = time.perf_counter()
+        losses = module(audio, poses, index)
+        opt.zero_grad()
+        losses.total.backward()
+        opt.step()
+        times.append(time.perf_counter() - t)
+    return batch_size / statistics.median(times[1:])
+
+
 def _vm_hwm_kb() -> int:
     """This process's peak resident set (VmHWM) in KiB. Unlike ``ru_maxrss``, it starts afresh at exec, so a
     child started by a big parent does not inherit the parent's figure."""
@@ -166,6 +189,9 @@ def run_benchmark(model_path: str | None = None, seconds: float = 60.0, long_min
                        generator_gflops=flops / gen_s / 1e9, conv3x3_peak_gflops=peak,
                        fraction_of_conv_peak=flops / gen_s / 1e9 / peak,
                        generator_bound_realtime=window_s / (flops / (peak * 1e9)))
+
+        for width in (256, 64):  # the paper's width, and the reduced one used for CPU experiments
+            figures[f"train_clips_per_s_c{width}"] = training_throughput(width)
 
         figures["rss_after_load_mb"] = _baseline_rss_mb(model_file)
         figures[f"peak_rss_{seconds:g}s_mb"] = _peak_rss_mb(speech, model_file, take_path)

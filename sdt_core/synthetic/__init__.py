@@ -1,0 +1,40 @@
+"""A procedural benchmark speaker driven by real speech (no real gesture dataset can be downloaded here).
+
+* :mod:`.prosody`: per-frame (15 fps) speech features: energy, syllable envelope and nuclei, YIN pitch, pauses.
+* :mod:`.speaker`: an upper-body speaker around a real mean pose, moved by the prosody and a hidden per-segment
+  :class:`~.speaker.Style`; OpenPose-137 keypoints in 1280x720 pixels.
+* :mod:`.build`: LibriSpeech utterances -> raw videos (``<id>.npz`` keypoints + ``<id>.wav`` speech) for the
+  prepare step; ``python -m sdt_core.synthetic.build OUT_DIR`` builds the whole benchmark.
+
+The generative model is described in ``docs/benchmark_dataset.md``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+# Names are loaded on first use, so that ``python -m sdt_core.synthetic.build`` does not import the module twice.
+_EXPORTS = {
+    "build": ("ATTRIBUTION_CREDIT", "BenchmarkBuild", "RawVideo", "VideoPlan", "VideoRecord", "build_benchmark",
+              "default_fixtures_root", "default_speech_files", "plan_videos", "read_raw_video", "render_video"),
+    "prosody": ("Prosody", "extract_prosody", "frame_bounds", "num_frames", "yin"),
+    "speaker": ("HANDS", "REST_POSES", "SpeakerRig", "Style", "StyleSegment", "SyntheticTake", "default_rig",
+                "sample_style", "synthesize_pose", "synthesize_speaker"),
+}
+_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
