@@ -135,6 +135,12 @@ def cmd_prepare(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_prepare_video(args: argparse.Namespace) -> int:
+    from .video.extract import run
+
+    return run(args)
+
+
 def cmd_check_data(args: argparse.Namespace) -> int:
     from .dataset.layout import scan
 
@@ -235,6 +241,13 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     pr.set_defaults(func=cmd_prepare)
 
+    from .video.extract import add_arguments
+
+    pv = sub.add_parser("prepare-video", help="a video -> raw keypoints (MediaPipe Holistic, OpenPose-137 at 15 fps) "
+                        "+ 16 kHz audio for `sdt prepare`; needs .venv-pose (scripts/pose_env.sh)")
+    add_arguments(pv)
+    pv.set_defaults(func=cmd_prepare_video)
+
     cd = sub.add_parser("check-data", help="list the unusable clips of a prepared speaker")
     cd.add_argument("root")
     cd.add_argument("speaker")
@@ -267,6 +280,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["worker"]:  # the add-on's process protocol: JSON lines on stdout, no argparse chatter
+        from .worker import main as worker_main
+
+        return worker_main(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(message)s")
