@@ -1,0 +1,61 @@
+"""Every Blender-version branch of the add-on, in one place (3.4 to 5.0).
+
+* Actions: 4.4 added slots, layers, strips and channelbags; 5.0 removed ``Action.fcurves``. Before 4.4 the
+  F-curves hang directly off the action.
+* Sequencer: 5.0 renamed ``SequenceEditor.sequences`` to ``strips``.
+* Progress: 5.0 reports progress in 0..9999 steps (the VRM add-on's finding); earlier versions show 0..99 well.
+"""
+
+from __future__ import annotations
+
+import bpy
+
+VERSION = bpy.app.version
+HAS_SLOTS = VERSION >= (4, 4, 0)
+
+
+def new_action(name: str, target: bpy.types.Object) -> bpy.types.Action:
+    """A new, empty action for ``target``; with slots, one slot named after the object and one keyframe layer."""
+    action = bpy.data.actions.new(name)
+    if HAS_SLOTS:
+        action.slots.new(id_type="OBJECT", name=target.name)
+        action.layers.new("Layer").strips.new(type="KEYFRAME")
+    return action
+
+
+def _channelbag(action: bpy.types.Action):
+    slot = action.slots[0]
+    return action.layers[0].strips[0].channelbag(slot, ensure=True)
+
+
+def new_fcurve(action: bpy.types.Action, data_path: str, index: int, group: str) -> bpy.types.FCurve:
+    if HAS_SLOTS:
+        return _channelbag(action).fcurves.new(data_path, index=index, group_name=group)
+    return action.fcurves.new(data_path, index=index, action_group=group)
+
+
+def fcurves(action: bpy.types.Action) -> list:
+    """The F-curves of an action made by :func:`new_action` (or baked by Blender into its first slot)."""
+    if HAS_SLOTS:
+        if not action.slots or not action.layers or not action.layers[0].strips:
+            return []
+        return list(action.layers[0].strips[0].channelbag(action.slots[0], ensure=False).fcurves or [])
+    return list(action.fcurves)
+
+
+def assign_action(obj: bpy.types.Object, action: bpy.types.Action | None) -> None:
+    """Make ``action`` the object's active action (its slot is picked by name; assigning it again crashes 5.0.1)."""
+    if obj.animation_data is None:
+        obj.animation_data_create()
+    obj.animation_data.action = action
+    if HAS_SLOTS and action is not None and obj.animation_data.action_slot is None and action.slots:
+        obj.animation_data.action_slot = action.slots[0]
+
+
+def sequencer_strips(scene: bpy.types.Scene):
+    editor = scene.sequence_editor or scene.sequence_editor_create()
+    return editor.strips if hasattr(editor, "strips") else editor.sequences
+
+
+def progress_scale() -> int:
+    return 9999 if VERSION >= (5, 0, 0) else 100

@@ -1,0 +1,281 @@
+"""``lift_take``: a 2-D take -> per-frame 3-D targets for an armature, and the :class:`LiftedTake` that holds them.
+
+Pipeline (each step in its own module):
+
+1. check and fill the input (:mod:`.inputs`); smooth every keypoint track (:mod:`.smoothing`);
+2. scale pixels to rig units by shoulder width, the neck on the rig's neck (:mod:`.scale`);
+3. amplify or damp the arm motion about its mean (``strength``) and lift the arms (:mod:`.arms`);
+4. head rotation relative to the take's neutral pose (:mod:`.head`); jaw, eyelids, brows (:mod:`.face`);
+   finger curls (:mod:`.hands`); ``strength`` scales these about their take means, then they are clamped.
+
+Rig space: Z up, the character faces −Y, its left is +X; side index 0 = right, 1 = left.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+
+from ..errors import KeypointError
+from ..fileio import atomic_write
+from ..keypoints import L_WRIST, LEFT_HAND, R_SHOULDER, RIGHT_HAND
+from .arms import SIDES, ArmLift, lift_arms
+from .face import BROW_RANGE, JAW_MAX_DEG, brow_raise, eye_closure, jaw_angle, lip_gap
+from .hands import curl_limits, fit_hand
+from .head import HEAD_LIMITS_DEG, clamp_head, estimate_head_pose, relative_rotation
+from .inputs import check_fps, check_strength, fill_missing
+from .rig import RigMeasurements
+from .rotations import continuous_quaternions, euler_to_quaternion
+from .scale import fit_plane_map
+from .smoothing import check_smoothing, smooth_tracks
+
+FORMAT: Final = "sdt-lifted-take"
+VERSION: Final = 1
+CONVENTION: Final = ("rig space: Z up, character faces -Y, character's left is +X, root at the neck; side index 0 = "
+                     "right, 1 = left; head_rotation = (yaw about Z, pitch about X, roll about Y) radians, "
+                     "R = Rz(yaw) Rx(pitch) Ry(roll) (Blender 'YXZ'), relative to the take's neutral head; "
+                     "quaternions (w, x, y, z)")
+ARRAYS: Final = ("shoulder", "elbow", "wrist", "elbow_pole", "head_rotation", "head_quaternion", "jaw",
+                 "finger_curl", "eyelids", "brows", "arm_depth_sign")
+_SIDE_TAG: Final = ("R", "L")
+_ARM_POINTS: Final = slice(R_SHOULDER, L_WRIST + 1)  # shoulders, elbows, wrists (121 points 1-6)
+
+
+@dataclass
+class LiftedTake:
+    """Per-frame 3-D targets of one take, in rig space and rig units (see the module docstring).
+
+    Attributes:
+        fps: frames per second.
+        rig: the measurements the take was lifted onto (its lengths hold exactly in every frame).
+        shoulder, elbow, wrist: ``(F, 2, 3)`` joint targets, side 0 = right, 1 = left.
+        elbow_pole: ``(F, 2, 3)`` IK pole targets (one upper-arm length from the elbow, where it points).
+        head_rotation: ``(F, 3)`` (yaw, pitch, roll) radians, relative to the neutral head, clamped.
+        head_quaternion: ``(F, 4)`` the same rotations as unit quaternions (w, x, y, z), sign-continuous.
+        jaw: ``(F,)`` jaw opening, radians (0 = closed).
+        finger_curl: ``(F, 2, 5, 3)`` radians, side × (thumb, index, middle, ring, pinky) × (MCP, PIP, DIP)
+            (thumb: CMC, MCP, IP); 0 = straight.
+        eyelids: ``(F, 2)`` closure in [0, 1] (right, left), or None without a face.
+        brows: ``(F, 2)`` raise in [0, 1] (right, left), or None without a face.
+        arm_depth_sign: ``(F, 2, 2)`` int8 depth signs of (upper arm, forearm), +1 toward the camera (−Y).
+        clamped_frames: frames clamped per track: ``upper_arm.R``, ``forearm.R``, ``upper_arm.L``, ``forearm.L``
+            (2-D segment longer than the rig's), ``head.yaw``, ``head.pitch``, ``head.roll``, ``jaw`` (at its
+            maximum), ``fingers.R``, ``fingers.L`` (frames with any joint at a limit).
+        info: JSON-friendly facts: scale, anchors, neutral head, solver, missing frames, settings.
+    """
+
+    fps: float
+    rig: RigMeasurements
+    shoulder: np.ndarray
+    elbow: np.ndarray
+    wrist: np.ndarray
+    elbow_pole: np.ndarray
+    head_rotation: np.ndarray
+    head_quaternion: np.ndarray
+    jaw: np.ndarray
+    finger_curl: np.ndarray
+    eyelids: np.ndarray | None
+    brows: np.ndarray | None
+    arm_depth_sign: np.ndarray
+    clamped_frames: dict[str, int] = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.shoulder.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Seconds: ``num_frames / fps``."""
+        return self.num_frames / self.fps
+
+    # ------------------------------------------------------------------------------------------------------
+    # Crossing a process boundary
+
+    def _meta(self) -> dict[str, Any]:
+        return {"format": FORMAT, "version": VERSION, "convention": CONVENTION, "fps": float(self.fps),
+                "rig": self.rig.to_dict(), "clamped_frames": dict(self.clamped_frames), "info": self.info}
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict: the metadata plus every array as nested lists (None stays None)."""
+        out = self._meta()
+        for name in ARRAYS:
+            value = getattr(self, name)
+            out[name] = None if value is None else np.asarray(value).tolist()
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> LiftedTake:
+        """Inverse of :meth:`to_dict` (also reads what :meth:`from_npz` unpacks)."""
+        if d.get("format") != FORMAT:
+            raise KeypointError(f"not a lifted take (format {d.get('format')!r}, expected {FORMAT!r})")
+        if int(d.get("version", -1)) != VERSION:
+            raise KeypointError(f"lifted take version {d.get('version')} is not {VERSION}")
+        arrays = {}
+        for name in ARRAYS:
+            value = d.get(name)
+            if value is None and name not in ("eyelids", "brows"):
+                raise KeypointError(f"lifted take: array {name!r} is missing")
+            dtype = np.int8 if name == "arm_depth_sign" else np.float64
+            arrays[name] = None if value is None else np.asarray(value, dtype)
+        return cls(fps=float(d["fps"]), rig=RigMeasurements.from_dict(d["rig"]),
+                   clamped_frames={str(k): int(v) for k, v in d.get("clamped_frames", {}).items()},
+                   info=dict(d.get("info", {})), **arrays)
+
+    def to_npz(self, path: str | Path) -> Path:
+        """Write an ``.npz`` (arrays as arrays, metadata as one JSON string), atomically."""
+        arrays = {name: np.asarray(getattr(self, name)) for name in ARRAYS if getattr(self, name) is not None}
+        arrays["meta"] = np.asarray(json.dumps(self._meta()))
+
+        def write(f: io.BufferedIOBase) -> None:
+            np.savez_compressed(f, **arrays)
+
+        return atomic_write(path, write)
+
+    @classmethod
+    def from_npz(cls, path: str | Path) -> LiftedTake:
+        """Read a file written by :meth:`to_npz`."""
+        try:
+            with np.load(Path(path), allow_pickle=False) as z:
+                d = json.loads(str(z["meta"]))
+                for name in ARRAYS:
+                    d[name] = z[name] if name in z.files else None
+        except (OSError, ValueError, KeyError) as exc:
+            raise KeypointError(f"cannot read lifted take {path}: {exc}") from exc
+        return cls.from_dict(d)
+
+    def check(self) -> None:
+        """Raise :class:`KeypointError` unless every array has the documented shape for ``num_frames``."""
+        n = self.num_frames
+        shapes = {"shoulder": (n, 2, 3), "elbow": (n, 2, 3), "wrist": (n, 2, 3), "elbow_pole": (n, 2, 3),
+                  "head_rotation": (n, 3), "head_quaternion": (n, 4), "jaw": (n,), "finger_curl": (n, 2, 5, 3),
+                  "eyelids": (n, 2), "brows": (n, 2), "arm_depth_sign": (n, 2, 2)}
+        for name, shape in shapes.items():
+            value = getattr(self, name)
+            if value is not None and np.shape(value) != shape:
+                raise KeypointError(f"lifted take {name}: expected shape {shape}, got {np.shape(value)}")
+
+
+def _scale_about_mean(x: np.ndarray, strength: float) -> np.ndarray:
+    if strength == 1.0:
+        return x
+    mean = x.mean(axis=0, keepdims=True)
+    return mean + strength * (x - mean)
+
+
+@dataclass(frozen=True)
+class _Face:
+    head: np.ndarray  # (F, 3) clamped relative yaw, pitch, roll
+    head_clamped: np.ndarray  # (F, 3) bool
+    neutral: np.ndarray  # (3,) absolute neutral angles
+    jaw: np.ndarray  # (F,)
+    eyelids: np.ndarray | None  # (F, 2)
+    brows: np.ndarray | None  # (F, 2)
+    solver: str
+    missing: int
+
+
+def _lift_face(kp: np.ndarray, strength: float, method: str) -> _Face:
+    """Head rotation relative to the neutral pose, jaw, eyelids and brows, strength applied and clamped."""
+    pose = estimate_head_pose(kp, method=method)
+    rel, neutral = relative_rotation(pose)
+    head, head_clamped = clamp_head(strength * rel)
+    if not pose.valid.any():  # no face at all: neutral head, closed jaw, no eyelid or brow signals
+        return _Face(head, head_clamped, neutral, np.zeros(len(kp)), None, None, pose.method, len(kp))
+    jaw = np.clip(_scale_about_mean(jaw_angle(lip_gap(kp, pose.scale)), strength), 0.0, np.deg2rad(JAW_MAX_DEG))
+    eyelids = np.clip(_scale_about_mean(eye_closure(kp), strength), 0.0, 1.0)
+    brows = np.clip(_scale_about_mean(brow_raise(kp, pose.scale), strength), 0.0, 1.0)
+    return _Face(head, head_clamped, neutral, jaw, eyelids, brows, pose.method, int((~pose.valid).sum()))
+
+
+def _lift_fingers(kp: np.ndarray, strength: float, shoulder_width_px: float) -> tuple[np.ndarray, list[int]]:
+    """``(curl (F, 2, 5, 3) radians, missing frames per side)``, strength applied and clamped to the limits."""
+    limits = curl_limits()
+    curl = np.zeros((kp.shape[0], 2, 5, 3))
+    missing = []
+    for side, (hand, left) in enumerate(((RIGHT_HAND, False), (LEFT_HAND, True))):
+        fit = fit_hand(kp[:, list(hand)], left=left, shoulder_width=shoulder_width_px)
+        curl[:, side] = np.clip(_scale_about_mean(fit.curl, strength), 0.0, limits)
+        missing.append(int((~fit.valid).sum()))
+    return curl, missing
+
+
+def _clamp_counts(arms: ArmLift, face: _Face, curl: np.ndarray) -> dict[str, int]:
+    """Frames clamped per track (see :attr:`LiftedTake.clamped_frames`)."""
+    counts = {}
+    for side, tag in enumerate(_SIDE_TAG):
+        counts[f"upper_arm.{tag}"] = int(arms.clamped[:, side, 0].sum())
+        counts[f"forearm.{tag}"] = int(arms.clamped[:, side, 1].sum())
+    for k, name in enumerate(("yaw", "pitch", "roll")):
+        counts[f"head.{name}"] = int(face.head_clamped[:, k].sum())
+    counts["jaw"] = int(np.sum(face.jaw >= np.deg2rad(JAW_MAX_DEG)))
+    limits = curl_limits()
+    for side, tag in enumerate(_SIDE_TAG):
+        counts[f"fingers.{tag}"] = int(np.sum(np.any(curl[:, side] >= limits - 1e-12, axis=(1, 2))))
+    return counts
+
+
+def lift_take(keypoints: np.ndarray, fps: float, rig: RigMeasurements, *, smoothing: float = 0.5,
+              strength: float = 1.0, valid: np.ndarray | None = None, arm_mode: str = "positions",
+              head_method: str = "auto", smoothing_method: str = "gaussian") -> LiftedTake:
+    """Lift a 2-D take onto a rig.
+
+    Args:
+        keypoints: ``(F, 121, 2)`` neck-relative pixels, x right, y down (a take file's ``keypoints``).
+        fps: the take's frame rate (> 0).
+        rig: the target rig's :class:`RigMeasurements`.
+        smoothing: 0 (off) to 1: zero-phase smoothing of every keypoint track before lifting.
+        strength: motion amplitude about the take's mean pose (1 = as generated, 0 = the mean pose held).
+        valid: optional ``(F, 121)`` bool or confidences; invalid points are interpolated over time.
+        arm_mode: ``"positions"`` (2-D projection = the scaled take) or ``"proportional"`` (segment angles kept,
+            for rigs whose arm-to-shoulder proportions differ from the speaker's); see :mod:`.arms`.
+        head_method: ``"auto"`` / ``"cv2"`` / ``"numpy"`` head solver (see :mod:`.head`).
+        smoothing_method: ``"gaussian"`` or ``"savgol"``.
+
+    Returns:
+        A :class:`LiftedTake` at ``fps``.
+    """
+    # 1. Checks, gaps, scale (from the unsmoothed take, so smoothing cannot change it), smoothing.
+    fps = check_fps(fps)
+    smoothing = check_smoothing(smoothing)
+    strength = check_strength(strength)
+    if not isinstance(rig, RigMeasurements):
+        raise KeypointError(f"rig must be a RigMeasurements, got {type(rig).__name__}")
+    raw, ok = fill_missing(keypoints, valid)
+    plane_map = fit_plane_map(raw, rig)
+    kp = smooth_tracks(raw, fps, smoothing, method=smoothing_method)
+
+    # 2. Arms: strength acts on the 2-D shoulder, elbow and wrist tracks, so the lift still holds the rig's lengths.
+    arm_kp = kp.copy()
+    arm_kp[:, _ARM_POINTS] = _scale_about_mean(kp[:, _ARM_POINTS], strength)
+    arms = lift_arms(plane_map.to_plane(arm_kp), rig, mode=arm_mode)
+
+    # 3. Face and fingers: strength scales the outputs, which are then clamped to their ranges.
+    face = _lift_face(kp, strength, head_method)
+    curl, hand_missing = _lift_fingers(kp, strength, plane_map.shoulder_width_px)
+
+    info = {
+        "frames": kp.shape[0], "arm_mode": arm_mode, "smoothing": smoothing, "smoothing_method": smoothing_method,
+        "strength": strength, "scale": plane_map.scale, "shoulder_width_px": plane_map.shoulder_width_px,
+        "anchor": {SIDES[s]: arms.anchor[s].tolist() for s in range(2)},
+        "head_solver": face.solver, "neutral_head_deg": np.rad2deg(face.neutral).tolist(),
+        "head_limits_deg": list(HEAD_LIMITS_DEG), "jaw_max_deg": JAW_MAX_DEG, "brow_range": BROW_RANGE,
+        "missing_face_frames": face.missing,
+        "missing_hand_frames": {"right": hand_missing[0], "left": hand_missing[1]},
+        "missing_points": int((~ok).sum()),
+    }
+    out = LiftedTake(fps=fps, rig=rig, shoulder=arms.shoulder, elbow=arms.elbow, wrist=arms.wrist,
+                     elbow_pole=arms.pole, head_rotation=face.head,
+                     head_quaternion=continuous_quaternions(euler_to_quaternion(face.head)), jaw=face.jaw,
+                     finger_curl=curl, eyelids=face.eyelids, brows=face.brows, arm_depth_sign=arms.sign,
+                     clamped_frames=_clamp_counts(arms, face, curl), info=info)
+    out.check()
+    return out
+
+
+__all__ = ["CONVENTION", "LiftedTake", "lift_take"]
