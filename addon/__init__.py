@@ -1,1 +1,28 @@
-"""The Blender add-on. So far: the Blender-version compatibility layer (compat.py); the panel and operators follow."""
+"""SDT gestures: speech -> 2-D gesture keypoints -> a baked action on a character (docs/addon.md).
+
+This file stays tiny: ``register``/``unregister`` delegate to ``registration.py``. ``compat.py`` holds every
+Blender-version branch; ``bridge.py`` is the only place numpy arrays meet bpy; ``runner.py`` runs the core.
+"""
+
+bl_info = {
+    "name": "SDT Gestures",
+    "author": "SDT project",
+    "version": (0, 1, 0),
+    "blender": (3, 4, 0),
+    "location": "View3D > Sidebar > SDT",
+    "description": "Generate co-speech gestures from an audio file and bake them onto an armature",
+    "doc_url": "",
+    "category": "Animation",
+}
+
+
+def register() -> None:
+    from . import registration
+
+    registration.register()
+
+
+def unregister() -> None:
+    from . import registration
+
+    registration.unregister()

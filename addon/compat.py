@@ -59,3 +59,21 @@ def sequencer_strips(scene: bpy.types.Scene):
 
 def progress_scale() -> int:
     return 9999 if VERSION >= (5, 0, 0) else 100
+
+
+def bone_selected(obj: bpy.types.Object, name: str) -> bool:
+    """Whether a bone is selected (5.0 moved selection from ``Bone.select`` to ``PoseBone.select``)."""
+    pbone = obj.pose.bones[name]
+    return bool(pbone.select) if hasattr(pbone, "select") else bool(obj.data.bones[name].select)
+
+
+def select_bone(obj: bpy.types.Object, name: str, state: bool) -> None:
+    pbone = obj.pose.bones[name]
+    if hasattr(pbone, "select"):
+        pbone.select = state
+    else:
+        obj.data.bones[name].select = state
+
+
+def remove_action(action: bpy.types.Action) -> None:
+    bpy.data.actions.remove(action, do_unlink=True)

@@ -1,0 +1,264 @@
+"""``SDT_OT_generate_gestures``: audio -> take (core) -> lifted tracks -> one baked action on the armature.
+
+Interactive: modal, with a 0.1 s timer polling the runner; Esc cancels and changes nothing. In background mode
+(``bpy.app.background``) it runs synchronously so scripts and tests can call it.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import tempfile
+from pathlib import Path
+
+import bpy
+
+from . import bridge, compat, runner
+from .core_path import ensure_importable
+from .preferences import get_preferences
+from .properties import GenerateSettings, get_scene_settings, template_spec
+
+log = logging.getLogger(__name__)
+BACKGROUND_TIMEOUT_S = 1800.0
+
+
+class SettingsError(Exception):
+    """A setting the user has to fix; the message says which."""
+
+
+def _target_armature(context: bpy.types.Context, name: str) -> bpy.types.Object:
+    settings = get_scene_settings(context.scene)
+    if name:
+        obj = bpy.data.objects.get(name)
+        if obj is None:
+            raise SettingsError(f"no object named {name!r}")
+    else:
+        obj = settings.armature or context.view_layer.objects.active
+    if obj is None:
+        raise SettingsError("no armature: select one, or pick it in the SDT panel")
+    if obj.type != "ARMATURE":
+        raise SettingsError(f"{obj.name!r} is a {obj.type.lower()}, not an armature: select the character's armature")
+    return obj
+
+
+def _audio(context: bpy.types.Context) -> tuple[str, bool]:
+    settings = get_scene_settings(context.scene)
+    if settings.audio_source == "STRIP":
+        editor = context.scene.sequence_editor
+        strips = compat.sequencer_strips(context.scene) if editor is not None else []
+        strip = next((s for s in strips if s.name == settings.sound_strip), None)
+        if strip is None or getattr(strip, "sound", None) is None:
+            raise SettingsError(f"no sound strip named {settings.sound_strip!r} in the sequencer")
+        path = bpy.path.abspath(strip.sound.filepath)
+        add = False
+    else:
+        if not settings.audio_path:
+            raise SettingsError("no audio file: choose a speech recording in the SDT panel")
+        path = bpy.path.abspath(settings.audio_path)
+        add = True
+    if not Path(path).is_file():
+        raise SettingsError(f"audio file not found: {path}")
+    return path, add
+
+
+def _model(context: bpy.types.Context) -> str:
+    settings = get_scene_settings(context.scene)
+    prefs = get_preferences(context)
+    model = settings.model_path or (prefs.default_model if prefs else "")
+    if model:
+        model = bpy.path.abspath(model)
+        if not Path(model).is_file():
+            raise SettingsError(f"model file not found: {model}")
+    return model
+
+
+def collect_settings(context: bpy.types.Context, armature_name: str = "") -> tuple[GenerateSettings, object]:
+    """Check the scene and build the settings plus the rig map; raises SettingsError / BridgeError for the user."""
+    obj = _target_armature(context, armature_name)
+    settings = get_scene_settings(context.scene)
+    ensure_importable()
+    from rigs.rigmap import RigMapError
+
+    try:
+        rigmap = bridge.resolve_rigmap(obj, settings.rigmap_mode, settings.rigmap_builtin, settings.rigmap_file)
+    except RigMapError as exc:
+        raise SettingsError(str(exc)) from exc
+    if not rigmap.ok:
+        raise SettingsError(f"armature {obj.name!r} lacks required bones for: {', '.join(rigmap.missing_required)}"
+                            f" (rig map {rigmap.name!r})")
+    audio, add_sound = _audio(context)
+    prefs = get_preferences(context)
+    render = context.scene.render
+    gen = GenerateSettings(audio=audio, add_sound=add_sound, armature=obj.name, model=_model(context),
+                           template=template_spec(settings),
+                           seed=settings.seed if settings.take_mode == "RANDOM" else None,
+                           strength=settings.strength, smoothing=settings.smoothing,
+                           start_frame=settings.start_frame, fps=render.fps / render.fps_base,
+                           action_name=settings.action_name or "SDT take",
+                           python=prefs.core_python if prefs else "")
+    return gen, rigmap
+
+
+def _add_sound(scene: bpy.types.Scene, settings: GenerateSettings):
+    strips = compat.sequencer_strips(scene)
+    channel = max([s.channel for s in strips] + [0]) + 1
+    return strips.new_sound(Path(settings.audio).stem, settings.audio, channel, settings.start_frame)
+
+
+def finish(context: bpy.types.Context, settings: GenerateSettings, rigmap, take_path: str) -> bpy.types.Action:
+    """Load the lifted tracks, bake them, add the audio and extend the frame range (all or nothing)."""
+    from sdt_core.lifting import load_lifted, resample
+
+    lifted = load_lifted(runner.lifted_path(take_path))
+    if abs(lifted.fps - settings.fps) > 1e-6 * settings.fps:
+        lifted = resample(lifted, lifted.fps, settings.fps)
+    obj = bpy.data.objects[settings.armature]
+    scene = context.scene
+    previous = obj.animation_data.action if obj.animation_data else None
+    had_fake_user = previous.use_fake_user if previous is not None else False
+    action = bridge.apply_lifted(obj, rigmap, lifted, start_frame=settings.start_frame,
+                                 action_name=settings.action_name)
+    try:
+        if settings.add_sound:
+            _add_sound(scene, settings)
+    except Exception:
+        compat.assign_action(obj, previous) if previous is not None else setattr(obj.animation_data, "action", None)
+        if previous is not None:
+            previous.use_fake_user = had_fake_user
+        compat.remove_action(action)
+        raise
+    last = settings.start_frame + lifted.num_frames - 1
+    scene.frame_start = min(scene.frame_start, settings.start_frame)
+    scene.frame_end = max(scene.frame_end, last)
+    return action
+
+
+def _request(settings: GenerateSettings, rig: dict, work_dir: Path) -> runner.Request:
+    return runner.Request(audio=settings.audio, output=str(work_dir / "take.npz"), model=settings.model,
+                          template=settings.template, seed=settings.seed, rig=rig, fps=settings.fps,
+                          smoothing=settings.smoothing, strength=settings.strength)
+
+
+class SDT_OT_generate_gestures(bpy.types.Operator):
+    """Generate gestures from the speech audio and bake them onto the armature as a new action"""
+
+    bl_idname = "sdt.generate_gestures"
+    bl_label = "Generate from audio"
+    bl_options = {"REGISTER", "UNDO"}  # noqa: RUF012 (Blender reads it as a plain class attribute)
+
+    armature: bpy.props.StringProperty(
+        name="Armature", default="", options={"HIDDEN", "SKIP_SAVE"},
+        description="Name of the armature object; empty: the panel's armature, then the active object")
+
+    _timer = None
+    _job: runner.Job | None = None
+    _work_dir: Path | None = None
+
+    def _prepare(self, context: bpy.types.Context) -> bool:
+        try:
+            self._settings, self._rigmap = collect_settings(context, self.armature)
+            obj = bpy.data.objects[self._settings.armature]
+            rig = bridge.measure_rig(obj, self._rigmap).to_dict()
+        except (SettingsError, bridge.BridgeError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return False
+        except Exception as exc:  # a rig the lifting rejects (KeypointError: degenerate arms, head below neck)
+            from sdt_core.errors import SdtError
+
+            if not isinstance(exc, SdtError):
+                raise
+            self.report({"ERROR"}, f"cannot measure the rig: {exc}")
+            return False
+        self._work_dir = Path(tempfile.mkdtemp(prefix="sdt_gestures_"))
+        try:
+            self._job = runner.start(_request(self._settings, rig, self._work_dir), self._work_dir,
+                                     self._settings.python)
+        except runner.RunnerError as exc:
+            self._cleanup_files()
+            self.report({"ERROR"}, str(exc))
+            return False
+        return True
+
+    def _cleanup_files(self) -> None:
+        if self._work_dir is not None:
+            shutil.rmtree(self._work_dir, ignore_errors=True)
+            self._work_dir = None
+
+    def _complete(self, context: bpy.types.Context) -> set[str]:
+        job = self._job
+        try:
+            if job.error is not None or job.result is None:
+                self.report({"ERROR"}, f"generation failed: {job.error}")
+                return {"CANCELLED"}
+            try:
+                action = finish(context, self._settings, self._rigmap, job.result)
+            except bridge.BridgeError as exc:
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
+            except Exception as exc:
+                from sdt_core.errors import SdtError
+
+                if not isinstance(exc, SdtError):
+                    raise
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
+            self.report({"INFO"}, f"baked {action.name!r} onto {self._settings.armature!r}")
+            return {"FINISHED"}
+        finally:
+            self._cleanup_files()
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        if not bpy.app.background:
+            return self.invoke(context, None)
+        if not self._prepare(context):
+            return {"CANCELLED"}
+        try:
+            self._job.wait(timeout=BACKGROUND_TIMEOUT_S)
+        except runner.RunnerError as exc:
+            self._cleanup_files()
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        return self._complete(context)
+
+    def invoke(self, context: bpy.types.Context, _event) -> set[str]:
+        if bpy.app.background:
+            return self.execute(context)
+        if not self._prepare(context):
+            return {"CANCELLED"}
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.progress_begin(0, compat.progress_scale())
+        wm.modal_handler_add(self)
+        self._status(context, "SDT: starting")
+        return {"RUNNING_MODAL"}
+
+    def _status(self, context: bpy.types.Context, text: str | None) -> None:
+        if context.area is not None:
+            context.area.header_text_set(text)
+        if hasattr(context.workspace, "status_text_set"):
+            context.workspace.status_text_set(text)
+
+    def _end_modal(self, context: bpy.types.Context) -> None:
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+        self._status(context, None)
+
+    def modal(self, context: bpy.types.Context, event) -> set[str]:
+        if event.type == "ESC":
+            self._job.cancel()
+            self._end_modal(context)
+            self._cleanup_files()
+            self.report({"WARNING"}, "gesture generation cancelled; nothing was changed")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        if not self._job.poll():
+            progress = self._job.progress
+            context.window_manager.progress_update(int(progress.fraction * (compat.progress_scale() - 1)))
+            self._status(context, f"SDT: {progress.stage} {progress.done}/{progress.total} (Esc cancels)")
+            return {"RUNNING_MODAL"}
+        self._end_modal(context)
+        return self._complete(context)

@@ -1,0 +1,99 @@
+"""The sidebar panel (View3D > Sidebar > SDT): audio, armature, rig map, model, take, motion, and Generate."""
+
+from __future__ import annotations
+
+import bpy
+
+from . import bridge, compat
+from .properties import get_scene_settings
+
+_DETECTIONS: dict = {}  # (armature, bone count, mode, map, file) -> Detection or error text, so drawing stays cheap
+
+
+def _detection(obj: bpy.types.Object, settings):
+    key = (obj.name, len(obj.data.bones), settings.rigmap_mode, settings.rigmap_builtin, settings.rigmap_file)
+    if key not in _DETECTIONS:
+        try:
+            _DETECTIONS[key] = bridge.resolve_rigmap(obj, settings.rigmap_mode, settings.rigmap_builtin,
+                                                     settings.rigmap_file)
+        except Exception as exc:  # shown in the panel; the operator reports the same error when run
+            _DETECTIONS[key] = str(exc)
+        if len(_DETECTIONS) > 64:
+            _DETECTIONS.pop(next(iter(_DETECTIONS)))
+    return _DETECTIONS[key]
+
+
+class SDT_PT_generate(bpy.types.Panel):
+    bl_label = "Gestures from audio"
+    bl_idname = "SDT_PT_generate"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "SDT"
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout = self.layout
+        settings = get_scene_settings(context.scene)
+        col = layout.column()
+        col.prop(settings, "audio_source", expand=True)
+        if settings.audio_source == "FILE":
+            col.prop(settings, "audio_path")
+        elif context.scene.sequence_editor is not None:
+            col.prop_search(settings, "sound_strip", context.scene.sequence_editor,
+                            "strips" if hasattr(context.scene.sequence_editor, "strips") else "sequences")
+        else:
+            col.label(text="The sequencer has no strips", icon="INFO")
+        col.prop(settings, "armature")
+        col.prop(settings, "model_path")
+        box = layout.box()
+        box.prop(settings, "take_mode", expand=True)
+        if settings.take_mode == "RANDOM":
+            box.prop(settings, "seed")
+        else:
+            box.prop(settings, "template_index")
+        if settings.take_mode == "BLEND":
+            box.prop(settings, "template_b")
+            box.prop(settings, "blend", slider=True)
+        col = layout.column()
+        col.prop(settings, "strength")
+        col.prop(settings, "smoothing", slider=True)
+        col.prop(settings, "start_frame")
+        col.prop(settings, "action_name")
+        layout.operator("sdt.generate_gestures", icon="PLAY_SOUND")
+
+
+class SDT_PT_rig(bpy.types.Panel):
+    bl_label = "Rig map"
+    bl_idname = "SDT_PT_rig"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "SDT"
+    bl_parent_id = "SDT_PT_generate"
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout = self.layout
+        settings = get_scene_settings(context.scene)
+        layout.prop(settings, "rigmap_mode")
+        if settings.rigmap_mode == "BUILTIN":
+            layout.prop(settings, "rigmap_builtin")
+        elif settings.rigmap_mode == "FILE":
+            layout.prop(settings, "rigmap_file")
+        obj = settings.armature or context.view_layer.objects.active
+        if obj is None or obj.type != "ARMATURE":
+            layout.label(text="Select an armature", icon="ERROR")
+            return
+        detection = _detection(obj, settings)
+        if isinstance(detection, str):
+            layout.label(text=detection, icon="ERROR")
+            return
+        layout.label(text=f"Map: {detection.name}  ({len(detection.mapped)} roles mapped)",
+                     icon="CHECKMARK" if detection.ok else "ERROR")
+        if detection.missing_required:
+            layout.label(text="Required, missing: " + ", ".join(detection.missing_required), icon="ERROR")
+        if detection.missing:
+            col = layout.column(align=True)
+            col.label(text="Not mapped (not driven):")
+            for i in range(0, len(detection.missing), 4):
+                col.label(text="  " + ", ".join(detection.missing[i:i + 4]))
+
+
+__all__ = ["SDT_PT_generate", "SDT_PT_rig", "compat"]

@@ -1,0 +1,118 @@
+"""The scene's generator settings (one PointerProperty, ``Scene.sdt``) and the frozen ``GenerateSettings``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import bpy
+
+from .core_path import ensure_importable
+
+_BUILTIN_ITEMS: list = []
+
+
+def _builtin_map_items(_self, _context):
+    """Enum items of the built-in rig maps (kept in a module list: Blender needs the strings to stay alive)."""
+    if not _BUILTIN_ITEMS:
+        ensure_importable()
+        from rigs.rigmap import builtin_maps
+
+        for name, rigmap in sorted(builtin_maps().items()):
+            _BUILTIN_ITEMS.append((name, name, rigmap.description or name))
+    return _BUILTIN_ITEMS
+
+
+def _is_armature(_self, obj: bpy.types.Object) -> bool:
+    return obj.type == "ARMATURE"
+
+
+class SDT_SceneSettings(bpy.types.PropertyGroup):
+    audio_source: bpy.props.EnumProperty(
+        name="Audio", description="Where the speech comes from",
+        items=[("FILE", "File", "A speech audio file on disk; it is added to the sequencer at the start frame"),
+               ("STRIP", "Sound strip", "A sound strip already in the scene's sequencer (it is left where it is)")],
+        default="FILE")
+    audio_path: bpy.props.StringProperty(
+        name="Audio file", subtype="FILE_PATH", default="",
+        description="Speech recording (wav, flac, mp3...); longer files take longer to generate")
+    sound_strip: bpy.props.StringProperty(
+        name="Sound strip", default="",
+        description="Name of the sequencer sound strip whose sound file is used")
+    armature: bpy.props.PointerProperty(
+        name="Armature", type=bpy.types.Object, poll=_is_armature,
+        description="The character to animate; empty: the active object")
+    rigmap_mode: bpy.props.EnumProperty(
+        name="Rig map", description="How bones are matched to body roles",
+        items=[("AUTO", "Auto-detect", "Pick the best built-in map from the bone names"),
+               ("BUILTIN", "Built-in", "A built-in map chosen by name"),
+               ("FILE", "File", "A rig-map JSON file of your own (docs/rigs.md)")],
+        default="AUTO")
+    rigmap_builtin: bpy.props.EnumProperty(
+        name="Built-in map", items=_builtin_map_items,
+        description="Built-in rig map to use when the rig map is 'Built-in'")
+    rigmap_file: bpy.props.StringProperty(
+        name="Map file", subtype="FILE_PATH", default="",
+        description="Rig-map JSON file to use when the rig map is 'File'")
+    model_path: bpy.props.StringProperty(
+        name="Model", subtype="FILE_PATH", default="",
+        description="Gesture model (.safetensors); empty: the preference's default, then the core's default model")
+    take_mode: bpy.props.EnumProperty(
+        name="Take", description="How the gesture style (template) is chosen",
+        items=[("RANDOM", "Random", "A random template drawn from the seed; the same seed gives the same take"),
+               ("TEMPLATE", "Template", "One template of the model's table, by index"),
+               ("BLEND", "Blend", "A mix of two templates")],
+        default="RANDOM")
+    seed: bpy.props.IntProperty(
+        name="Seed", default=0, min=0, max=2**31 - 1,
+        description="Random seed: the same seed and audio give the same take; change it for a different one")
+    template_index: bpy.props.IntProperty(
+        name="Template", default=0, min=0, max=1023,
+        description="Template row of the model (the model's table size is the upper bound)")
+    template_b: bpy.props.IntProperty(
+        name="Second template", default=1, min=0, max=1023,
+        description="The other template row of a blend")
+    blend: bpy.props.FloatProperty(
+        name="Blend", default=0.5, min=0.0, max=1.0, subtype="FACTOR",
+        description="Share of the second template: 0 = the first only, 1 = the second only")
+    strength: bpy.props.FloatProperty(
+        name="Motion strength", default=1.0, min=0.0, max=3.0,
+        description="Motion amplitude about the mean pose: 1 = as generated, 0 = held still, > 1 exaggerated")
+    smoothing: bpy.props.FloatProperty(
+        name="Smoothing", default=0.5, min=0.0, max=1.0, subtype="FACTOR",
+        description="Zero-phase smoothing of the keypoints: more is calmer but loses quick accents")
+    start_frame: bpy.props.IntProperty(
+        name="Start frame", default=1, min=-1048574, max=1048574,
+        description="Frame where the speech and the gestures start")
+    action_name: bpy.props.StringProperty(
+        name="Action name", default="SDT take",
+        description="Name of the new action (a suffix is added when taken; existing actions are never replaced)")
+
+
+def get_scene_settings(scene: bpy.types.Scene) -> SDT_SceneSettings:
+    return scene.sdt
+
+
+@dataclass(frozen=True)
+class GenerateSettings:
+    """Everything one generation needs, resolved from the scene and the preferences."""
+
+    audio: str
+    add_sound: bool  # False when the audio came from an existing strip
+    armature: str
+    model: str
+    template: str
+    seed: int | None
+    strength: float
+    smoothing: float
+    start_frame: int
+    fps: float
+    action_name: str
+    python: str
+
+
+def template_spec(settings: SDT_SceneSettings) -> str:
+    if settings.take_mode == "TEMPLATE":
+        return f"row:{settings.template_index}"
+    if settings.take_mode == "BLEND":
+        return f"blend:{settings.template_index}:{settings.template_b}:{settings.blend:g}"
+    return "random"

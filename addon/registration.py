@@ -1,0 +1,31 @@
+"""Registers the add-on's classes in order and unregisters them in reverse; every register line has a mirror."""
+
+from __future__ import annotations
+
+import logging
+
+import bpy
+
+from . import operators, panels, preferences, properties
+
+CLASSES = (
+    preferences.SDT_AddonPreferences,
+    properties.SDT_SceneSettings,
+    operators.SDT_OT_generate_gestures,
+    panels.SDT_PT_generate,
+    panels.SDT_PT_rig,
+)
+
+
+def register() -> None:
+    logging.getLogger(__package__).setLevel(logging.DEBUG if bpy.app.debug else logging.INFO)
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.Scene.sdt = bpy.props.PointerProperty(type=properties.SDT_SceneSettings, name="SDT gestures",
+                                                    description="Settings of the SDT gesture generator")
+
+
+def unregister() -> None:
+    del bpy.types.Scene.sdt
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,338 @@
+"""Runs the core (speech -> take -> lifted tracks) for the add-on, without blocking Blender; bpy-free.
+
+Two modes, chosen by :func:`start`:
+
+* **in-process** when Blender's own Python can ``import torch, sdt_core`` (the bpy-module virtual environment):
+  the work runs in a thread;
+* **subprocess** otherwise (a Blender binary, whose Python has no torch): ``python -m sdt_core worker REQUEST.json``
+  with the core's Python (:func:`find_core_python`), read by a thread into a queue.
+
+Either way the caller polls :meth:`Job.poll` (non-blocking) from a timer, or calls :meth:`Job.wait`.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import queue
+import shutil
+import signal
+import subprocess
+import threading
+from collections import deque
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .core_path import ADDON_DIR, source_repo
+
+log = logging.getLogger(__name__)
+
+ENV_PYTHON = "SDT_PYTHON"
+ENV_FORCE_SUBPROCESS = "SDT_FORCE_SUBPROCESS"  # "1": never run in-process (tests of the subprocess path)
+_CHECK = "import sdt_core, torch"
+
+
+class RunnerError(Exception):
+    """The core could not run or failed; the message is meant for the user."""
+
+
+@dataclass(frozen=True)
+class Request:
+    """What the worker should do (the fields of ``sdt_core.worker.WorkerRequest``)."""
+
+    audio: str
+    output: str
+    model: str = ""
+    template: str = "random"
+    seed: int | None = None
+    rig: dict[str, Any] | None = None
+    fps: float = 0.0
+    smoothing: float = 0.5
+    strength: float = 1.0
+
+
+@dataclass
+class Progress:
+    stage: str = "starting"
+    done: int = 0
+    total: int = 1
+
+    @property
+    def fraction(self) -> float:
+        return min(max(self.done / self.total, 0.0), 1.0) if self.total > 0 else 0.0
+
+
+def _can_import_core(python: str) -> bool:
+    try:
+        proc = subprocess.run([python, "-c", _CHECK], capture_output=True, timeout=120, cwd=_worker_cwd())
+    except (OSError, subprocess.SubprocessError):
+        return False
+    return proc.returncode == 0
+
+
+def _worker_cwd() -> str | None:
+    repo = source_repo()
+    return str(repo) if repo is not None else None
+
+
+def python_candidates(preference: str = "") -> list[tuple[str, str]]:
+    """(where it came from, path) in the order they are tried."""
+    found: list[tuple[str, str]] = []
+    if preference:
+        found.append(("preferences", preference))
+    if os.environ.get(ENV_PYTHON):
+        found.append((f"${ENV_PYTHON}", os.environ[ENV_PYTHON]))
+    for base in (ADDON_DIR.parent, ADDON_DIR):
+        for rel in (".venv/bin/python", ".venv/Scripts/python.exe"):
+            if (base / rel).is_file():
+                found.append(("the .venv beside the add-on", str(base / rel)))
+    on_path = shutil.which("python3") or shutil.which("python")
+    if on_path:
+        found.append(("PATH", on_path))
+    return found
+
+
+def find_core_python(preference: str = "") -> str:
+    """The first candidate that can ``import sdt_core, torch``; an explicit preference or $SDT_PYTHON must work."""
+    tried = []
+    for origin, python in python_candidates(preference):
+        if _can_import_core(python):
+            return python
+        tried.append(f"{python} ({origin})")
+        if origin in ("preferences", f"${ENV_PYTHON}"):
+            raise RunnerError(f"the core Python {python} from {origin} cannot run '{_CHECK}'; fix the path or "
+                              "install the project there (pip install -e .)")
+    raise RunnerError("no Python with the SDT core found; tried: " + (", ".join(tried) or "nothing")
+                      + f". Set the add-on preference 'Core Python' or ${ENV_PYTHON} to the project's "
+                      ".venv/bin/python")
+
+
+def in_process_available() -> bool:
+    """True when this Python (Blender's) has torch and sdt_core itself."""
+    if os.environ.get(ENV_FORCE_SUBPROCESS) == "1":
+        return False
+    try:
+        import torch  # noqa: F401
+
+        import sdt_core  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+@dataclass
+class Job:
+    """One running generation. ``poll()`` drains progress; ``result`` / ``error`` are set when it ends."""
+
+    mode: str
+    progress: Progress = field(default_factory=Progress)
+    result: str | None = None
+    error: str | None = None
+    _queue: queue.Queue = field(default_factory=queue.Queue)
+    _proc: subprocess.Popen | None = None
+    _threads: list[threading.Thread] = field(default_factory=list)
+    _stderr: deque = field(default_factory=lambda: deque(maxlen=20))
+    _cancelled: threading.Event = field(default_factory=threading.Event)
+    _finished: bool = False
+
+    @property
+    def finished(self) -> bool:
+        return self._finished
+
+    def poll(self) -> bool:
+        """Handle every message waiting (never blocks); True once the job has ended (result or error set)."""
+        while not self._finished:
+            try:
+                message = self._queue.get_nowait()
+            except queue.Empty:
+                break
+            self._handle(message)
+        return self._finished
+
+    def wait(self, timeout: float | None = None) -> None:
+        """Block until the job ends (background mode)."""
+        while not self._finished:
+            try:
+                message = self._queue.get(timeout=timeout)
+            except queue.Empty as exc:
+                self.cancel()
+                raise RunnerError(f"the core did not finish within {timeout} s") from exc
+            self._handle(message)
+
+    def _handle(self, message: dict[str, Any]) -> None:
+        if "progress" in message:
+            done, total = message["progress"]
+            self.progress = Progress(str(message.get("stage", "")), int(done), int(total))
+        if "result" in message:
+            self.result = str(message["result"])
+        if "error" in message:
+            self.error = str(message["error"])
+        if "_exit" in message:
+            self._finish(int(message["_exit"]))
+
+    def _finish(self, code: int) -> None:
+        for thread in self._threads:
+            if thread is not threading.current_thread():
+                thread.join(timeout=5)
+        # the stderr reader may have queued nothing more; drain result/error lines that arrived before the exit
+        while True:
+            try:
+                message = self._queue.get_nowait()
+            except queue.Empty:
+                break
+            if "_exit" not in message:
+                self._handle(message)
+        if self._cancelled.is_set():
+            self.error = self.error or "cancelled"
+        elif self.result is None and self.error is None:
+            tail = "\n".join(self._stderr) or "(no output)"
+            self.error = f"the core process crashed (exit code {code}); last output:\n{tail}"
+        elif code != 0 and self.error is None:
+            self.error = f"the core process exited with code {code}"
+        self._finished = True
+
+    def cancel(self) -> None:
+        """Stop the work: terminate the worker process (in-process work stops at its next progress call)."""
+        self._cancelled.set()
+        proc = self._proc
+        if proc is not None and proc.poll() is None:
+            if hasattr(os, "killpg"):  # the worker runs in its own session: stop its children too
+                try:
+                    os.killpg(proc.pid, signal.SIGTERM)
+                except OSError:
+                    proc.terminate()
+            else:
+                proc.terminate()
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+    @property
+    def cancelled(self) -> bool:
+        return self._cancelled.is_set()
+
+
+def _read_stdout(proc: subprocess.Popen, out: queue.Queue, stderr: deque) -> None:
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        line = line.strip()
+        if not line:
+            continue
+        try:
+            message = json.loads(line)
+        except ValueError:
+            stderr.append(line)  # a stray print: keep it for the crash report
+            continue
+        if isinstance(message, dict):
+            out.put(message)
+
+
+def _read_stderr(proc: subprocess.Popen, stderr: deque) -> None:
+    assert proc.stderr is not None
+    for line in proc.stderr:
+        if line.strip():
+            stderr.append(line.rstrip())
+
+
+def start_subprocess(request: Request, python: str, request_path: Path) -> Job:
+    request_path.write_text(json.dumps(asdict(request)))
+    env = dict(os.environ)
+    repo = source_repo()
+    if repo is not None:  # a source checkout: the worker imports the same sdt_core as the add-on
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(repo), env.get("PYTHONPATH", "")) if p)
+    try:
+        proc = subprocess.Popen([python, "-m", "sdt_core", "worker", str(request_path)], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True, env=env,
+                                cwd=_worker_cwd(), start_new_session=hasattr(os, "killpg"))
+    except OSError as exc:
+        raise RunnerError(f"cannot start the core Python {python}: {exc}") from exc
+    job = Job(mode="subprocess", _proc=proc)
+
+    def watch() -> None:
+        readers = [threading.Thread(target=_read_stdout, args=(proc, job._queue, job._stderr), daemon=True),
+                   threading.Thread(target=_read_stderr, args=(proc, job._stderr), daemon=True)]
+        for reader in readers:
+            reader.start()
+        for reader in readers:
+            reader.join()
+        job._queue.put({"_exit": proc.wait()})
+
+    watcher = threading.Thread(target=watch, name="sdt-worker-watch", daemon=True)
+    job._threads.append(watcher)
+    watcher.start()
+    return job
+
+
+class _Cancelled(Exception):
+    pass
+
+
+def start_in_process(request: Request) -> Job:
+    """The worker's steps (``sdt_core.worker.run_request``) in a thread of this Python."""
+    job = Job(mode="in-process")
+
+    def progress(stage: str, done: int, total: int) -> None:
+        if job._cancelled.is_set():
+            raise _Cancelled
+        job._queue.put({"stage": stage, "progress": [done, total]})
+
+    def work() -> None:
+        code = 0
+        try:
+            from sdt_core.checkpoint import load_model, model_id
+            from sdt_core.cli import _model_path
+            from sdt_core.errors import SdtError
+            from sdt_core.generate import generate_take
+            from sdt_core.lifting.io import lift_take_file
+            from sdt_core.takefile import save_take
+            from sdt_core.templates import TemplateChoice
+
+            try:
+                model_file = _model_path(request.model or None)
+                progress("loading model", 0, 1)
+                model = load_model(model_file)
+                take = generate_take(model, request.audio, template=TemplateChoice.parse(request.template),
+                                     seed=request.seed, model_id=model_id(model_file),
+                                     progress=lambda d, t: progress("generating", d, t))
+                out = save_take(take, request.output)
+                if request.rig is not None:
+                    progress("lifting", 0, 1)
+                    lift_take_file(take, request.rig, out.with_suffix(".lifted.npz"), fps=request.fps or take.fps,
+                                   smoothing=request.smoothing, strength=request.strength)
+                job._queue.put({"result": str(out)})
+            except SdtError as exc:
+                job._queue.put({"error": str(exc)})
+                code = 2
+        except _Cancelled:
+            code = 1
+        except Exception as exc:  # reported like a crashed worker, with the traceback logged
+            log.exception("in-process generation failed")
+            job._queue.put({"error": f"the core failed: {type(exc).__name__}: {exc}"})
+            code = 1
+        job._queue.put({"_exit": code})
+
+    thread = threading.Thread(target=work, name="sdt-generate", daemon=True)
+    job._threads.append(thread)
+    thread.start()
+    return job
+
+
+def start(request: Request, work_dir: Path, python_preference: str = "") -> Job:
+    """Start a generation: in-process when possible, else the core's Python as a worker process."""
+    if in_process_available():
+        return start_in_process(request)
+    python = find_core_python(python_preference)
+    log.debug("core Python: %s", python)
+    return start_subprocess(request, python, work_dir / "request.json")
+
+
+def lifted_path(take_path: str) -> Path:
+    """Where the worker wrote the lifted tracks of a take."""
+    return Path(take_path).with_suffix(".lifted.npz")
+
+
+__all__ = ["ENV_PYTHON", "Job", "Progress", "Request", "RunnerError", "find_core_python", "in_process_available",
+           "lifted_path", "python_candidates", "start"]

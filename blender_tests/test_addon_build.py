@@ -1,0 +1,113 @@
+"""scripts/build_addon.py: the zip has the add-on as ``sdt_gestures/`` with its vendored packages, and it registers."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import tomllib
+import zipfile
+from pathlib import Path
+
+import bpy
+from helpers import REPO, BlenderTestCase
+
+ADDON_FILES = ("__init__.py", "blender_manifest.toml", "bridge.py", "compat.py", "core_path.py", "operators.py",
+               "panels.py", "preferences.py", "properties.py", "registration.py", "runner.py")
+
+
+INSTALL_SCRIPT = """
+import json, sys
+import bpy
+import addon_utils
+zip_path = sys.argv[sys.argv.index("--") + 1]
+if bpy.app.version >= (4, 2, 0):
+    result = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
+    module = "bl_ext.user_default.sdt_gestures"
+else:
+    result = bpy.ops.preferences.addon_install(filepath=zip_path)
+    module = "sdt_gestures"
+    addon_utils.enable(module, default_set=True)
+vendor = sys.modules[module + ".core_path"].ensure_importable()
+print("RESULT " + json.dumps({"install": sorted(result), "enabled": module in bpy.context.preferences.addons,
+                              "operator": hasattr(bpy.ops.sdt, "generate_gestures"), "vendor": str(vendor)}))
+"""
+
+
+class BuildTest(BlenderTestCase):
+    @classmethod
+    def setUpClass(cls) -> None:
+        cls.tmp = Path(tempfile.mkdtemp(prefix="sdt_build_test_"))
+        proc = subprocess.run([sys.executable if "python" in Path(sys.executable).name else "python3",
+                               str(REPO / "scripts" / "build_addon.py"), "--out", str(cls.tmp)],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+        cls.zip_path = Path(proc.stdout.strip().splitlines()[-1])
+
+    def test_zip_members(self):
+        assert self.zip_path.name == "sdt_gestures-0.1.0.zip"
+        names = set(zipfile.ZipFile(self.zip_path).namelist())
+        assert {name.split("/")[0] for name in names} == {"sdt_gestures"}
+        for name in ADDON_FILES:
+            assert f"sdt_gestures/{name}" in names, name
+        for name in ("rigs/rigmap.py", "rigs/roles.py", "rigs/names.py", "rigs/maps/default.json",
+                     "rigs/maps/mixamo.json", "rigs/default_character.blend", "sdt_core/__init__.py",
+                     "sdt_core/lifting/take.py", "sdt_core/lifting/io.py", "sdt_core/takefile.py"):
+            assert f"sdt_gestures/_vendor/{name}" in names, name
+        assert not any("__pycache__" in name for name in names)
+        manifest = tomllib.loads(zipfile.ZipFile(self.zip_path).read("sdt_gestures/blender_manifest.toml").decode())
+        assert manifest["schema_version"] == "1.0.0"
+        assert manifest["id"] == "sdt_gestures"
+        assert manifest["blender_version_min"] == "4.2.0"
+        assert manifest["license"] == ["SPDX:MIT"]
+        assert "files" in manifest["permissions"]
+
+    def test_installs_into_this_blender(self):
+        """A legacy install (3.4) or an extension install (4.2+) in a separate Blender with throw-away user dirs."""
+        script = self.tmp / "install.py"
+        script.write_text(INSTALL_SCRIPT)
+        if bpy.app.binary_path and Path(bpy.app.binary_path).name.startswith("blender"):
+            command = [bpy.app.binary_path, "-b", "--factory-startup", "-noaudio", "--python", str(script)]
+        else:  # the bpy module: run the same Python
+            command = [sys.executable, str(script)]
+        env = dict(os.environ, BLENDER_USER_RESOURCES=str(self.tmp / "user"),
+                   BLENDER_USER_SCRIPTS=str(self.tmp / "user_scripts"), BLENDER_USER_CONFIG=str(self.tmp / "cfg"))
+        proc = subprocess.run([*command, "--", str(self.zip_path)], capture_output=True, text=True, timeout=300,
+                              env=env)
+        lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
+        assert lines, proc.stdout[-2000:] + proc.stderr[-2000:]
+        result = json.loads(lines[-1][len("RESULT "):])
+        assert result["install"] == ["FINISHED"]
+        assert result["enabled"]
+        assert result["operator"]
+        assert result["vendor"].startswith(str(self.tmp))
+        assert result["vendor"].endswith("sdt_gestures/_vendor")
+
+    def test_unpacked_package_registers_from_its_vendor_folder(self):
+        """Imported under its own name (as Blender does for a legacy install), it finds _vendor and registers."""
+        if hasattr(bpy.types.Scene, "sdt"):
+            self.skipTest("the source add-on is still registered")
+        target = self.tmp / "addons"
+        zipfile.ZipFile(self.zip_path).extractall(target)
+        sys.path.insert(0, str(target))
+        path_before = list(sys.path)
+        try:
+            package = importlib.import_module("sdt_gestures")
+            assert package.bl_info["blender"] == (3, 4, 0)
+            core_path = importlib.import_module("sdt_gestures.core_path")
+            assert core_path.ensure_importable() == target / "sdt_gestures" / "_vendor"
+            package.register()
+            try:
+                assert hasattr(bpy.types.Scene, "sdt")
+                assert hasattr(bpy.ops.sdt, "generate_gestures")
+                assert bpy.context.scene.sdt.take_mode == "RANDOM"
+            finally:
+                package.unregister()
+            assert not hasattr(bpy.types.Scene, "sdt")
+        finally:
+            sys.path[:] = [p for p in path_before if p != str(target) and not p.startswith(str(target))]
+            for name in [n for n in sys.modules if n == "sdt_gestures" or n.startswith("sdt_gestures.")]:
+                del sys.modules[name]
