@@ -1,0 +1,53 @@
+"""The shipped default model still measures what its model card says, on readers it never heard."""
+
+import json
+
+import pytest
+
+from sdt_core.checkpoint import load_model
+from sdt_core.dataset.prepare import PrepareConfig, prepare_speaker
+from sdt_core.dataset.torch_data import ClipDataset
+from sdt_core.evaluate import evaluate_model
+from sdt_core.paths import DATA_DIR, DEFAULT_MODEL
+from sdt_core.synthetic.build import build_benchmark
+
+from .conftest import FIXTURES
+
+CARD = DATA_DIR / "default_model.json"
+pytestmark = pytest.mark.skipif(not DEFAULT_MODEL.is_file(), reason="no default model is shipped yet")
+
+
+def test_default_model_loads_fast_and_is_small():
+    """The default model is a few MB, loads without the network and has its template table and statistics."""
+    assert DEFAULT_MODEL.stat().st_size < 40 * 2**20
+    model = load_model(DEFAULT_MODEL)
+    assert model.num_templates > 100 and model.speaker is not None and model.generator is not None
+
+
+@pytest.mark.slow
+def test_heldout_metrics_match_the_model_card(tmp_path):
+    """Rebuilding the held-out readers and evaluating gives the card's L2, E_lip and FTD within 2 %."""
+    card = json.loads(CARD.read_text())
+    readers = card["heldout_readers"]
+    build_benchmark(tmp_path / "raw", seed=1, speakers=readers, fixtures_root=FIXTURES)
+    stride = card["training"]["prepare_stride"]
+    prepare_speaker(tmp_path / "raw", tmp_path / "data", "heldout",
+                    PrepareConfig(stride=stride, idle_clips=-(-65 // stride)))
+    model = load_model(DEFAULT_MODEL)
+    vae = load_model(DATA_DIR / "benchmark_vae.safetensors")
+    held = [ClipDataset(tmp_path / "data", "heldout", split, stats=model.speaker) for split in ("train", "dev")]
+
+    class Joined:
+        stats = model.speaker
+
+        def __len__(self):
+            return sum(map(len, held))
+
+        def __getitem__(self, i):
+            return held[0][i] if i < len(held[0]) else held[1][i - len(held[0])]
+
+    row = evaluate_model(model, Joined(), vae, name="default").as_dict()
+    expected = card["heldout"][card["model"]]
+    assert row["clips"] == expected["clips"]
+    for key in ("L2", "E_lip", "FTD"):
+        assert row[key] == pytest.approx(expected[key], rel=0.02), key
