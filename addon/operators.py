@@ -94,7 +94,7 @@ def collect_settings(context: bpy.types.Context, armature_name: str = "") -> tup
                            seed=settings.seed if settings.take_mode == "RANDOM" else None,
                            strength=settings.strength, smoothing=settings.smoothing,
                            start_frame=settings.start_frame, fps=render.fps / render.fps_base,
-                           action_name=settings.action_name or "SDT take",
+                           action_name=settings.action_name,
                            python=prefs.core_python if prefs else "")
     return gen, rigmap
 
@@ -103,6 +103,21 @@ def _add_sound(scene: bpy.types.Scene, settings: GenerateSettings):
     strips = compat.sequencer_strips(scene)
     channel = max([s.channel for s in strips] + [0]) + 1
     return strips.new_sound(Path(settings.audio).stem, settings.audio, channel, settings.start_frame)
+
+
+def take_action_name(audio: str, take_path: str) -> str:
+    """The audio and the take: ``talk row 12``, ``talk row 3 seed 7`` (a random row), ``talk normal seed 2``."""
+    from sdt_core.takefile import load_take
+
+    info = load_take(take_path).template_info
+    spec = str(info.get("spec", "take"))
+    if spec == "random":
+        spec = f"row {info.get('row')} seed {info.get('seed')}"
+    elif spec == "normal":
+        spec = f"normal seed {info.get('seed')}"
+    elif spec.startswith("vector:"):
+        spec = f"vector {Path(spec[7:]).stem}"
+    return f"{Path(audio).stem} {spec.replace(':', ' ')}"[:63]
 
 
 def finish(context: bpy.types.Context, settings: GenerateSettings, rigmap, take_path: str) -> bpy.types.Action:
@@ -116,8 +131,8 @@ def finish(context: bpy.types.Context, settings: GenerateSettings, rigmap, take_
     scene = context.scene
     previous = obj.animation_data.action if obj.animation_data else None
     had_fake_user = previous.use_fake_user if previous is not None else False
-    action = bridge.apply_lifted(obj, rigmap, lifted, start_frame=settings.start_frame,
-                                 action_name=settings.action_name)
+    name = settings.action_name or take_action_name(settings.audio, take_path)
+    action = bridge.apply_lifted(obj, rigmap, lifted, start_frame=settings.start_frame, action_name=name)
     try:
         if settings.add_sound:
             _add_sound(scene, settings)

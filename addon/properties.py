@@ -84,8 +84,9 @@ class SDT_SceneSettings(bpy.types.PropertyGroup):
         name="Start frame", default=1, min=-1048574, max=1048574,
         description="Frame where the speech and the gestures start")
     action_name: bpy.props.StringProperty(
-        name="Action name", default="SDT take",
-        description="Name of the new action (a suffix is added when taken; existing actions are never replaced)")
+        name="Action name", default="",
+        description="Name of the new action; empty: named after the audio and the take (a suffix is added when "
+                    "taken; existing actions are never replaced)")
 
 
 def get_scene_settings(scene: bpy.types.Scene) -> SDT_SceneSettings:

@@ -21,7 +21,7 @@ import addon
 from addon import bridge, compat
 
 AUDIO = FIXTURES / "speech" / "arctic" / "arctic_a0007.wav"
-REFERENCE = Path("/work/shared/reference/sdt_bp_random.pth")
+REFERENCE = FIXTURES.parent / "reference" / "sdt_bp_random.pth"  # ../shared/reference
 MODEL = Path("/tmp/ref.safetensors")
 CHARACTER = REPO / "rigs" / "default_character.blend"
 ARMATURE = "SDT_Character"
@@ -139,10 +139,10 @@ class GenerateTest(AddonTestCase):
         lifted = cap.lifted[0]
         assert abs(lifted.fps - 24.0) < 1e-9
         action = obj.animation_data.action
-        assert action.name == "SDT take", action.name
+        assert action.name == "arctic_a0007 row 0", action.name
         assert "user animation" in bpy.data.actions
         assert bpy.data.actions["user animation"].use_fake_user
-        assert sorted(a.name for a in bpy.data.actions) == ["SDT take", "user animation"]
+        assert sorted(a.name for a in bpy.data.actions) == ["arctic_a0007 row 0", "user animation"]
         assert {o.name for o in bpy.data.objects} == objects_before  # no helper empties left
         assert sum(len(pb.constraints) for pb in obj.pose.bones) == 0
         assert {b.name: b.length for b in obj.data.bones} == lengths
@@ -189,7 +189,11 @@ class GenerateTest(AddonTestCase):
             for settings in runs:
                 assert self.generate(**settings) == {"FINISHED"}
                 takes.append(obj.animation_data.action)
-        assert [a.name for a in takes] == ["SDT take", "SDT take.001", "SDT take.002", "SDT take.003"]
+        names = [a.name for a in takes]
+        assert names[:2] == ["arctic_a0007 row 0", "arctic_a0007 row 1"], names
+        assert names[2].startswith("arctic_a0007 row "), names
+        assert names[2].endswith(" seed 5"), names
+        assert names[3] == names[2] + ".001", names  # the same take again: a new action, nothing replaced
         assert all(a.use_fake_user for a in takes[:3])  # each previous action is kept
         lifted = cap.lifted
         assert np.abs(lifted[0].wrist - lifted[1].wrist).max() > 1e-3

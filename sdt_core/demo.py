@@ -1,7 +1,8 @@
 """``sdt demo``: the main job on the embedded default, end to end, with a printed summary of what it wrote.
 
-Steps that exist today: bundled speech -> default model -> take (.npz and .json) -> 2-D preview video.
-The Blender steps (animated default character, .blend, .usd) join here as the add-on lands.
+Steps here: bundled speech -> default model -> take (.npz and .json) -> 2-D preview video. The Blender half
+(the default character animated, .blend, .usd) is ``scripts/demo_blender.py``, run after this by
+``scripts/demo.sh``: sdt_core never imports bpy.
 """
 
 from __future__ import annotations
@@ -52,6 +53,6 @@ def run_demo(out: Path, seed: int = 0) -> dict:
     summary = {"audio": str(DEMO_SPEECH), "model": str(model_path), "model_origin": origin,
                "frames": take.num_frames, "fps": take.fps, "template": take.template_info,
                "take_npz": str(npz), "take_json": str(js), "preview_video": str(video),
-               "not_yet": "Blender animation, .blend and .usd come with the add-on (issues 5 and 6)"}
+               "next": "scripts/demo_blender.py animates the default character from this speech (.blend, .usd)"}
     print(json.dumps(summary, indent=2))
     return summary
