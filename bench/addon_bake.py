@@ -1,0 +1,202 @@
+"""Benchmark: the add-on's "Generate from audio" on 60 s of speech, in either Blender.
+
+    blender -b --factory-startup --python bench/addon_bake.py -- [--seconds 60] [--repeat 1]   (3.4: worker process)
+    .venv/bin/python bench/addon_bake.py [--seconds 60] [--repeat 1]                           (bpy 5.0: in-process)
+
+Tiles ``sdt_core/data/demo_speech.wav`` (12 s, 32-bit float) into a temporary 16-bit PCM WAV of ``--seconds``,
+opens ``rigs/default_character.blend``, registers the add-on, sets the scene to 24 fps and runs
+``bpy.ops.sdt.generate_gestures()`` with the default model (none set: the core finds
+``sdt_core/data/default_model.safetensors``). Times, per run:
+
+* **core**: generation + lifting, from ``runner.start`` until the operator gets the result (in a worker process,
+  Python and torch start-up included, or in-process in a thread: the table says which);
+* **bake**: ``bridge.apply_lifted`` (empties, IK, pole calibration, ``nla.bake``, clean-up);
+* **operator**: the whole ``bpy.ops.sdt.generate_gestures()`` call (settings, rig measuring, core, loading the
+  lifted tracks, bake, sound strip).
+
+The tiled WAV is written with the standard library only (``wave``), because Blender 3.4's Python has numpy but no
+soundfile, and ``wave`` cannot read the float source: the source's RIFF chunks are parsed here and its samples read
+with numpy. The goal (the issue): core (lift) + bake for 60 s under 10 s. Figures are in docs/addon.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import shutil
+import struct
+import sys
+import tempfile
+import time
+import wave
+from pathlib import Path
+
+import bpy  # noqa: TID251 (runs inside Blender)
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+import addon  # noqa: E402  (after the path: the add-on package lives in the repository)
+from addon import bridge, operators, runner  # noqa: E402
+
+SOURCE = REPO / "sdt_core" / "data" / "demo_speech.wav"
+CHARACTER = REPO / "rigs" / "default_character.blend"
+ARMATURE = "SDT_Character"
+FPS = 24
+GOAL_S = 10.0
+
+
+def read_wav(path: Path) -> tuple[np.ndarray, int]:
+    """Mono float samples and the rate of a PCM (8/16/32-bit) or IEEE-float (32/64-bit) WAV; numpy + struct only."""
+    data = path.read_bytes()
+    if data[:4] != b"RIFF" or data[8:12] != b"WAVE":
+        raise ValueError(f"{path} is not a RIFF/WAVE file")
+    fmt = None
+    samples = None
+    pos = 12
+    while pos + 8 <= len(data):
+        chunk, size = data[pos:pos + 4], struct.unpack("<I", data[pos + 4:pos + 8])[0]
+        body = data[pos + 8:pos + 8 + size]
+        if chunk == b"fmt ":
+            tag, channels, rate, _, _, bits = struct.unpack("<HHIIHH", body[:16])
+            if tag == 0xFFFE and len(body) >= 26:  # WAVE_FORMAT_EXTENSIBLE: the sub-format's first two bytes
+                tag = struct.unpack("<H", body[24:26])[0]
+            fmt = (tag, channels, rate, bits)
+        elif chunk == b"data":
+            samples = body
+        pos += 8 + size + (size & 1)
+    if fmt is None or samples is None:
+        raise ValueError(f"{path} has no fmt or data chunk")
+    tag, channels, rate, bits = fmt
+    if tag == 3:
+        x = np.frombuffer(samples, dtype={32: "<f4", 64: "<f8"}[bits]).astype(np.float64)
+    elif tag == 1:
+        if bits == 8:
+            x = (np.frombuffer(samples, dtype=np.uint8).astype(np.float64) - 128.0) / 128.0
+        else:
+            x = np.frombuffer(samples, dtype={16: "<i2", 32: "<i4"}[bits]).astype(np.float64) / 2.0 ** (bits - 1)
+    else:
+        raise ValueError(f"{path}: unsupported WAV format tag {tag}")
+    x = x[: len(x) - len(x) % channels].reshape(-1, channels).mean(axis=1)
+    return x, rate
+
+
+def tiled_wav(source: Path, seconds: float, out: Path) -> Path:
+    """``source`` repeated to ``seconds`` as 16-bit mono PCM (stdlib ``wave``)."""
+    x, rate = read_wav(source)
+    n = round(seconds * rate)
+    tiled = np.tile(x, int(np.ceil(n / len(x))))[:n]
+    pcm = (np.clip(tiled, -1.0, 1.0) * 32767.0).round().astype("<i2")
+    with wave.open(str(out), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(rate)
+        w.writeframes(pcm.tobytes())
+    return out
+
+
+class Timer:
+    """Patches runner.start, operators.finish and bridge.apply_lifted to time the operator's parts."""
+
+    def __init__(self) -> None:
+        self.marks: dict[str, float] = {}
+        self.mode = "?"
+        self.frames = 0
+        self._saved = (runner.start, operators.finish, bridge.apply_lifted)
+
+    def __enter__(self) -> Timer:
+        start, finish, apply_lifted = self._saved
+
+        def timed_start(*args, **kwargs):
+            self.marks["core_start"] = time.perf_counter()
+            job = start(*args, **kwargs)
+            self.mode = job.mode
+            return job
+
+        def timed_finish(*args, **kwargs):
+            self.marks["core_end"] = time.perf_counter()
+            return finish(*args, **kwargs)
+
+        def timed_apply(obj, rigmap, lifted, **kwargs):
+            self.frames = lifted.num_frames
+            t0 = time.perf_counter()
+            try:
+                return apply_lifted(obj, rigmap, lifted, **kwargs)
+            finally:
+                self.marks["bake"] = time.perf_counter() - t0
+
+        runner.start, operators.finish, bridge.apply_lifted = timed_start, timed_finish, timed_apply
+        return self
+
+    def __exit__(self, *exc) -> None:
+        runner.start, operators.finish, bridge.apply_lifted = self._saved
+
+    @property
+    def core(self) -> float:
+        return self.marks["core_end"] - self.marks["core_start"]
+
+
+def setup(audio: Path) -> bpy.types.Object:
+    bpy.ops.wm.open_mainfile(filepath=str(CHARACTER))
+    if not hasattr(bpy.types.Scene, "sdt"):
+        addon.register()
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = FPS, 1.0
+    settings = scene.sdt
+    settings.audio_path = str(audio)
+    settings.model_path = ""  # the core's default model
+    settings.take_mode = "TEMPLATE"
+    settings.template_index = 0
+    settings.start_frame = 1
+    obj = bpy.data.objects[ARMATURE]
+    bpy.context.view_layer.objects.active = obj
+    return obj
+
+
+def run_once(audio: Path) -> dict:
+    obj = setup(audio)
+    with Timer() as timer:
+        t0 = time.perf_counter()
+        result = bpy.ops.sdt.generate_gestures()
+        total = time.perf_counter() - t0
+    if result != {"FINISHED"}:
+        raise SystemExit(f"Generate from audio did not finish: {result}")
+    action = obj.animation_data.action
+    return {"mode": timer.mode, "frames": timer.frames, "core": timer.core, "bake": timer.marks["bake"],
+            "operator": total, "action": action.name}
+
+
+def _args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="length of the tiled speech (default 60)")
+    parser.add_argument("--repeat", type=int, default=1, help="runs (each reopens the character; default 1)")
+    return parser.parse_args(argv)
+
+
+def main() -> None:
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+    args = _args(argv)
+    work = Path(tempfile.mkdtemp(prefix="sdt_bench_"))
+    try:
+        audio = tiled_wav(SOURCE, args.seconds, work / f"speech_{args.seconds:g}s.wav")
+        runs = [run_once(audio) for _ in range(args.repeat)]
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    kind = "bpy module" if not Path(bpy.app.binary_path or "").name.startswith("blender") else "binary"
+    print()
+    print(f"Blender {bpy.app.version_string} ({kind}), {platform.python_implementation()} "
+          f"{platform.python_version()}, {os.cpu_count()} CPUs, {datetime.date.today().isoformat()}")
+    print(f"speech: {args.seconds:g} s (tiled {SOURCE.name}), scene {FPS} fps, default model, template row 0")
+    print("| run | frames | core mode | core (generate + lift) | apply_lifted (bake) | core + bake | operator |")
+    print("|---|---|---|---|---|---|---|")
+    for i, r in enumerate(runs, 1):
+        both = r["core"] + r["bake"]
+        print(f"| {i} | {r['frames']} | {r['mode']} | {r['core']:.2f} s | {r['bake']:.2f} s | {both:.2f} s"
+              f"{' (goal met)' if both < GOAL_S else ' (over the 10 s goal)'} | {r['operator']:.2f} s |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,123 @@
+"""Screenshot of the SDT sidebar panel in a real Blender window -> docs/panel.png (scripts/panel_screenshot.sh).
+
+    xvfb-run -s "-screen 0 1600x1000x24" blender --factory-startup --enable-event-simulate -p 0 0 1600 1000 \
+        --python scripts/panel_screenshot.py [-- OUT.png]
+
+Opens rigs/default_character.blend, registers the add-on, sets the audio to the bundled speech and the armature to
+SDT_Character (so the "Rig map" sub-panel shows the detected map), opens the 3D view's sidebar and switches it to
+the SDT tab. Blender 3.4 has no ``Region.active_panel_category``, so the tab is chosen the way a user would: with
+simulated events (``Window.event_simulate``, which needs ``--enable-event-simulate``): Ctrl+wheel over the sidebar
+steps through the tabs and stops at the last one, SDT (add-on tabs come after the built-in ones). After a few
+redraws it saves a window screenshot (``screen.screenshot``), crops it to
+the character and the sidebar (numpy, through ``bpy.data.images``), writes the PNG and quits.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+import bpy  # noqa: TID251 (runs inside Blender)
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+OUT = Path(sys.argv[sys.argv.index("--") + 1]).resolve() if "--" in sys.argv[:-1] else REPO / "docs" / "panel.png"
+VIEWPORT_KEEP = 300  # pixels kept left of the viewport's centre (where the framed character stands)
+STEP_S = 0.3
+
+
+def _view3d():
+    window = bpy.context.window_manager.windows[0]
+    area = max((a for a in window.screen.areas if a.type == "VIEW_3D"), key=lambda a: a.width * a.height)
+    region = next(r for r in area.regions if r.type == "UI")
+    main = next(r for r in area.regions if r.type == "WINDOW")
+    return window, area, region, main
+
+
+def _setup() -> None:
+    import addon
+
+    bpy.ops.wm.open_mainfile(filepath=str(REPO / "rigs" / "default_character.blend"))
+    if not hasattr(bpy.types.Scene, "sdt"):
+        addon.register()
+    from sdt_core.paths import DEMO_SPEECH
+
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = 24, 1.0
+    armature = bpy.data.objects["SDT_Character"]
+    scene.sdt.audio_path = str(DEMO_SPEECH)
+    scene.sdt.armature = armature
+    for obj in bpy.context.view_layer.objects:
+        obj.select_set(obj is armature)
+    bpy.context.view_layer.objects.active = armature
+
+
+def _steps():
+    """A generator of actions; the timer runs one per call so Blender redraws in between."""
+    window, area, region, main = _view3d()
+    area.spaces.active.show_region_ui = True
+    area.tag_redraw()
+    yield
+    window, area, region, main = _view3d()
+    with bpy.context.temp_override(window=window, area=area, region=main):
+        bpy.ops.view3d.view_selected()
+    area.spaces.active.region_3d.view_distance *= 1.4
+    yield
+    # Ctrl+wheel over the sidebar: the next tab each time, stopping at the last one (no wrap for the wheel)
+    window, area, region, main = _view3d()
+    x, y = region.x + region.width // 2, region.y + region.height // 2
+    window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+    for _ in range(8):
+        window.event_simulate(type="WHEELDOWNMOUSE", value="PRESS", x=x, y=y, ctrl=True)
+    # park the pointer over the viewport so no tooltip or highlight shows
+    window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=main.x + 40, y=main.y + 40)
+    for _ in range(4):
+        area.tag_redraw()
+        yield
+    window, area, region, main = _view3d()
+    shot = Path(tempfile.mkdtemp(prefix="sdt_shot_")) / "window.png"
+    with bpy.context.temp_override(window=window, screen=window.screen, area=area):
+        bpy.ops.screen.screenshot(filepath=str(shot))
+    _crop(shot, area, region)
+    print(f"wrote {OUT}")
+    bpy.ops.wm.quit_blender()
+    yield
+
+
+def _crop(shot: Path, area, region) -> None:
+    image = bpy.data.images.load(str(shot))
+    w, h = image.size
+    px = np.empty(w * h * 4, dtype=np.float32)
+    image.pixels.foreach_get(px)
+    px = px.reshape(h, w, 4)  # rows bottom-up, window coordinates
+    x0 = max(area.x + area.width // 2 - VIEWPORT_KEEP, area.x)
+    x1 = min(region.x + region.width, w)
+    y0, y1 = max(area.y, 0), min(area.y + area.height, h)
+    crop = np.ascontiguousarray(px[y0:y1, x0:x1])
+    out = bpy.data.images.new("sdt_panel", width=x1 - x0, height=y1 - y0, alpha=False)
+    out.pixels.foreach_set(crop.ravel())
+    out.filepath_raw = str(OUT)
+    out.file_format = "PNG"
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    out.save()
+
+
+_STEPS = None
+
+
+def _tick():
+    global _STEPS
+    if _STEPS is None:
+        _STEPS = _steps()
+    try:
+        next(_STEPS)
+    except StopIteration:
+        return None
+    return STEP_S
+
+
+_setup()
+bpy.app.timers.register(_tick, first_interval=1.0, persistent=True)
