@@ -231,17 +231,35 @@ def _calibrate_pole(obj, constraint, forearm: str, lifted: LiftedTake, side: int
 
 
 def _bake(obj: bpy.types.Object, bones: list[str], frame_start: int, frame_end: int) -> bpy.types.Action:
-    bpy.ops.object.mode_set(mode="POSE")
-    for pbone in obj.pose.bones:
-        compat.select_bone(obj, pbone.name, pbone.name in bones)
-    kwargs = {"frame_start": frame_start, "frame_end": frame_end, "only_selected": True, "visual_keying": True,
-              "clear_constraints": False, "use_current_action": False, "bake_types": {"POSE"}}
-    if "channel_types" in bpy.ops.nla.bake.get_rna_type().properties:
-        kwargs["channel_types"] = {"LOCATION", "ROTATION", "SCALE"}
-    result = bpy.ops.nla.bake(**kwargs)
-    if result != {"FINISHED"}:
-        raise BridgeError(f"baking returned {result}")
-    return obj.animation_data.action
+    """Visual keying of ``bones`` over the frames into a new action, written in bulk.
+
+    For each frame the scene is evaluated (constraints and all) and each bone's visual transform is read in its
+    local space, exactly as ``nla.bake(visual_keying=True)`` does; but the keys are written once per F-curve with
+    ``foreach_set``. Blender 3.4's bake inserts them one by one, which grows with the curve: 28.5 s for 60 s of
+    speech on the default character, against about 1 s this way.
+    """
+    scene = bpy.context.scene
+    pbones = [obj.pose.bones[name] for name in dict.fromkeys(bones)]  # each bone once, in order
+    frames = np.arange(frame_start, frame_end + 1, dtype=np.float64)
+    loc = np.empty((len(pbones), len(frames), 3))
+    scale = np.empty_like(loc)
+    rots: list[list[Quaternion]] = [[] for _ in pbones]
+    for i, frame in enumerate(range(frame_start, frame_end + 1)):
+        scene.frame_set(frame)
+        for j, pbone in enumerate(pbones):
+            local = obj.convert_space(pose_bone=pbone, matrix=pbone.matrix, from_space="POSE", to_space="LOCAL")
+            t, q, s = local.decompose()
+            loc[j, i], scale[j, i] = t, s
+            rots[j].append(q)
+    action = compat.new_action("baked", obj)
+    for j, pbone in enumerate(pbones):
+        path = f'pose.bones["{pbone.name}"]'
+        _key_curves(action, f"{path}.location", frames, loc[j], pbone.name)
+        rot_path, values = _rotation_tracks(pbone, rots[j])
+        _key_curves(action, rot_path, frames, values, pbone.name)
+        _key_curves(action, f"{path}.scale", frames, scale[j], pbone.name)
+    compat.assign_action(obj, action)
+    return action
 
 
 def _capture(obj: bpy.types.Object) -> _State:
