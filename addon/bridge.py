@@ -157,14 +157,33 @@ def _x_rotations(angles: np.ndarray) -> list[Quaternion]:
     return [Quaternion((1.0, 0.0, 0.0), float(a)) for a in angles]
 
 
+NECK_SHARE = 0.35  # share of a head turn carried by the neck (a common animation split; the head keeps the rest)
+
+
+def _partial(q: Quaternion, share: float) -> Quaternion:
+    return Quaternion().slerp(q, share)
+
+
+def _local_rotations(obj: bpy.types.Object, bone: str, turns: list[Quaternion]) -> list[Quaternion]:
+    """Armature-space turns relative to the rest pose -> the bone's local rotations (R_rest⁻¹ · q · R_rest)."""
+    rest = obj.data.bones[bone].matrix_local.to_quaternion()
+    rest_inv = rest.inverted()
+    return [rest_inv @ q @ rest for q in turns]
+
+
 def _direct_rotations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict[str, list[Quaternion]]:
-    """Pose-bone name -> per-frame local rotation, for the head, the jaw and the finger joints."""
+    """Pose-bone name -> per-frame local rotation, for the neck and head, the jaw and the finger joints."""
     out: dict[str, list[Quaternion]] = {}
     head = _control(rigmap, "head")
     if head and head in obj.pose.bones:
-        rest = obj.data.bones[_bone(rigmap, "head")].matrix_local.to_quaternion()
-        rest_inv = rest.inverted()
-        out[head] = [rest_inv @ Quaternion(tuple(q)) @ rest for q in np.asarray(lifted.head_quaternion, float)]
+        # The neck, where the rig has one, takes NECK_SHARE of the head's turn and the head the rest, so that the
+        # head ends up where the lifting put it (both turns share one axis, so they compose to the whole).
+        turns = [Quaternion(tuple(q)) for q in np.asarray(lifted.head_quaternion, float)]
+        neck = _control(rigmap, "neck")
+        share = NECK_SHARE if neck and neck in obj.pose.bones and neck != head else 0.0
+        if share:
+            out[neck] = _local_rotations(obj, _bone(rigmap, "neck"), [_partial(q, share) for q in turns])
+        out[head] = _local_rotations(obj, _bone(rigmap, "head"), [_partial(q, 1.0 - share) for q in turns])
     jaw = _control(rigmap, "jaw")
     if jaw and jaw in obj.pose.bones:
         out[jaw] = _x_rotations(np.asarray(lifted.jaw, float))

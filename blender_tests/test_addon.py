@@ -16,6 +16,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 from helpers import FIXTURES, REPO, BlenderTestCase
+from mathutils import Quaternion
 
 import addon
 from addon import bridge, compat
@@ -172,6 +173,20 @@ class GenerateTest(AddonTestCase):
             jaw.append(2.0 * math.atan2(q.x, q.w))
         assert np.std(lifted.jaw) > 1e-4
         assert np.corrcoef(jaw, lifted.jaw)[0, 1] > 0.9
+        # the head turns as lifted (the neck carrying part of it), within half a degree at every frame
+        rest_head = obj.data.bones["head"].matrix_local.to_quaternion()
+        rest_neck = obj.data.bones["neck"].matrix_local.to_quaternion()
+        neck_turn, head_turn = [], []
+        for i, frame in enumerate(frames):
+            bpy.context.scene.frame_set(frame)
+            turn = obj.pose.bones["head"].matrix.to_quaternion() @ rest_head.inverted()
+            want = Quaternion(tuple(lifted.head_quaternion[i]))
+            assert math.degrees(turn.rotation_difference(want).angle) < 0.5, (frame, turn, want)
+            neck_turn.append((obj.pose.bones["neck"].matrix.to_quaternion() @ rest_neck.inverted()).angle)
+            head_turn.append(want.angle)
+        # the neck carries its share of the turn (bridge.NECK_SHARE), so it moves with the head
+        assert np.allclose(neck_turn, bridge.NECK_SHARE * np.array(head_turn), atol=math.radians(0.5))
+        assert max(head_turn) > math.radians(1.0)
         strips = list(compat.sequencer_strips(bpy.context.scene))
         assert len(strips) == 1
         assert strips[0].frame_start == START
