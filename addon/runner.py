@@ -271,7 +271,7 @@ class _Cancelled(Exception):
 
 
 def start_in_process(request: Request) -> Job:
-    """The worker's steps (``sdt_core.worker.run_request``) in a thread of this Python."""
+    """The worker's steps (``sdt_core.worker.run_request``, with progress to the job's queue) in a thread here."""
     job = Job(mode="in-process")
 
     def progress(stage: str, done: int, total: int) -> None:
@@ -282,26 +282,11 @@ def start_in_process(request: Request) -> Job:
     def work() -> None:
         code = 0
         try:
-            from sdt_core.checkpoint import load_model, model_id
-            from sdt_core.cli import _model_path
             from sdt_core.errors import SdtError
-            from sdt_core.generate import generate_take
-            from sdt_core.lifting.io import lift_take_file
-            from sdt_core.takefile import save_take
-            from sdt_core.templates import TemplateChoice
+            from sdt_core.worker import WorkerRequest, run_request
 
             try:
-                model_file = _model_path(request.model or None)
-                progress("loading model", 0, 1)
-                model = load_model(model_file)
-                take = generate_take(model, request.audio, template=TemplateChoice.parse(request.template),
-                                     seed=request.seed, model_id=model_id(model_file),
-                                     progress=lambda d, t: progress("generating", d, t))
-                out = save_take(take, request.output)
-                if request.rig is not None:
-                    progress("lifting", 0, 1)
-                    lift_take_file(take, request.rig, out.with_suffix(".lifted.npz"), fps=request.fps or take.fps,
-                                   smoothing=request.smoothing, strength=request.strength)
+                out = run_request(WorkerRequest(**asdict(request)), progress=progress)
                 job._queue.put({"result": str(out)})
             except SdtError as exc:
                 job._queue.put({"error": str(exc)})

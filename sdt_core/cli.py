@@ -9,20 +9,9 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import CheckpointError, SdtError
+from .errors import SdtError
 
 log = logging.getLogger("sdt")
-
-
-def _model_path(arg: str | None) -> Path:
-    from .paths import DEFAULT_MODEL
-
-    if arg:
-        return Path(arg)
-    if DEFAULT_MODEL.is_file():
-        return DEFAULT_MODEL
-    raise CheckpointError("no model given and no default model is installed; pass --model FILE "
-                          "(an .safetensors model, or a reference .pth converted with `sdt import-reference`)")
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
@@ -31,10 +20,11 @@ def cmd_generate(args: argparse.Namespace) -> int:
     from .checkpoint import load_model, model_id
     from .generate import generate_take
     from .infer import WindowConfig
+    from .paths import resolve_model_path
     from .takefile import save_take
     from .templates import TemplateChoice
 
-    model_file = _model_path(args.model)
+    model_file = resolve_model_path(args.model)
     model = load_model(model_file)
     choice = TemplateChoice.parse(args.template)
     out = Path(args.output) if args.output else Path(args.audio).with_suffix(f".take.{args.format}")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -46,25 +47,33 @@ def _emit(**message: Any) -> None:
     sys.stdout.flush()
 
 
-def run_request(request: WorkerRequest) -> Path:
-    """Generate (and lift) as asked; returns the take file written."""
+def _emit_progress(stage: str, done: int, total: int) -> None:
+    _emit(stage=stage, progress=[done, total])
+
+
+def run_request(request: WorkerRequest, progress: Callable[[str, int, int], None] = _emit_progress) -> Path:
+    """Generate (and lift) as asked; returns the take file written.
+
+    ``progress(stage, done, total)`` reports each step: JSON lines on stdout by default; the add-on's in-process
+    mode passes its own.
+    """
     from .checkpoint import load_model, model_id
-    from .cli import _model_path
     from .generate import generate_take
+    from .paths import resolve_model_path
     from .takefile import save_take
     from .templates import TemplateChoice
 
-    model_file = _model_path(request.model or None)
-    _emit(stage="loading model", progress=[0, 1])
+    model_file = resolve_model_path(request.model or None)
+    progress("loading model", 0, 1)
     model = load_model(model_file)
     take = generate_take(model, request.audio, template=TemplateChoice.parse(request.template), seed=request.seed,
                          model_id=model_id(model_file),
-                         progress=lambda done, total: _emit(stage="generating", progress=[done, total]))
+                         progress=lambda done, total: progress("generating", done, total))
     out = save_take(take, request.output)
     if request.rig is not None:
         from .lifting.io import lift_take_file
 
-        _emit(stage="lifting", progress=[0, 1])
+        progress("lifting", 0, 1)
         lift_take_file(take, request.rig, out.with_suffix(".lifted.npz"), fps=request.fps or take.fps,
                        smoothing=request.smoothing, strength=request.strength)
     return out
