@@ -67,7 +67,7 @@ def _loss_summary(run: Path) -> dict[str, float]:
 def claims_report(work: Path, generators: tuple[str, ...]) -> dict:
     """Everything docs/paper_claims.md reports, from a finished ``bench/paper_claims.py`` run in ``work``."""
     from .dataset.torch_data import ClipDataset
-    from .evaluate import evaluate_model, plot_template_pca
+    from .evaluate import JoinedClips, evaluate_model, plot_template_pca
 
     runs, data = work / "runs", work / "data"
     models = {v: load_model(runs / v / f"{v}.safetensors") for v in generators}
@@ -78,16 +78,8 @@ def claims_report(work: Path, generators: tuple[str, ...]) -> dict:
     report: dict = {"train_clips": len(train), "dev_clips": len(dev), "heldout_clips": sum(map(len, held))}
     report["dev"] = [evaluate_model(m, dev, vae, name=v).as_dict() for v, m in models.items()]
 
-    class _Joined:  # both splits of the held-out readers, one sequence
-        stats = train.stats
-
-        def __len__(self) -> int:
-            return sum(map(len, held))
-
-        def __getitem__(self, i: int):
-            return held[0][i] if i < len(held[0]) else held[1][i - len(held[0])]
-
-    report["heldout"] = [evaluate_model(m, _Joined(), vae, name=v).as_dict() for v, m in models.items()]
+    joined = JoinedClips(held, train.stats)  # both splits of the held-out readers
+    report["heldout"] = [evaluate_model(m, joined, vae, name=v).as_dict() for v, m in models.items()]
     report["loss"] = {v: _loss_summary(runs / v) for v in generators}
     styles = json.loads((work / "raw_main" / "styles.json").read_text())
     labels = clip_styles(train.records, styles)

@@ -41,6 +41,23 @@ class EvalRow:
                 "E_lip": self.e_lip, "FTD": self.ftd}
 
 
+class JoinedClips:
+    """Several clip datasets with the same statistics, read as one (e.g. every split of held-out speakers)."""
+
+    def __init__(self, parts: list, stats: SpeakerStats) -> None:
+        self.parts, self.stats = parts, stats
+
+    def __len__(self) -> int:
+        return sum(map(len, self.parts))
+
+    def __getitem__(self, index: int):
+        for part in self.parts:
+            if index < len(part):
+                return part[index]
+            index -= len(part)
+        raise IndexError(index)
+
+
 def _variant(model: SDTModel) -> str:
     if model.generator is None:
         return "vae"

@@ -7,7 +7,7 @@ import pytest
 from sdt_core.checkpoint import load_model
 from sdt_core.dataset.prepare import PrepareConfig, prepare_speaker
 from sdt_core.dataset.torch_data import ClipDataset
-from sdt_core.evaluate import evaluate_model
+from sdt_core.evaluate import JoinedClips, evaluate_model
 from sdt_core.paths import DATA_DIR, DEFAULT_MODEL
 from sdt_core.synthetic.build import build_benchmark
 
@@ -37,16 +37,7 @@ def test_heldout_metrics_match_the_model_card(tmp_path):
     vae = load_model(DATA_DIR / "benchmark_vae.safetensors")
     held = [ClipDataset(tmp_path / "data", "heldout", split, stats=model.speaker) for split in ("train", "dev")]
 
-    class Joined:
-        stats = model.speaker
-
-        def __len__(self):
-            return sum(map(len, held))
-
-        def __getitem__(self, i):
-            return held[0][i] if i < len(held[0]) else held[1][i - len(held[0])]
-
-    row = evaluate_model(model, Joined(), vae, name="default").as_dict()
+    row = evaluate_model(model, JoinedClips(held, model.speaker), vae, name="default").as_dict()
     expected = card["heldout"][card["model"]]
     assert row["clips"] == expected["clips"]
     for key in ("L2", "E_lip", "FTD"):
