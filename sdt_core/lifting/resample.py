@@ -7,7 +7,7 @@ the last source frame), so timing is exact and the first output frame is the fir
 
 * positions: linear, then each arm segment is renormalised to the rig's length (a straight lerp between two
   frames would shorten the arm slightly); the pole keeps its distance from the elbow;
-* head: quaternion slerp, Euler angles re-derived from it (so both stay consistent);
+* head and torso: quaternion slerp, Euler angles re-derived from it (so both stay consistent);
 * jaw, finger curls, eyelids, brows: linear; depth signs: nearest frame.
 
 Down-sampling applies no extra low-pass filter; the lift's ``smoothing`` is what limits aliasing.
@@ -71,6 +71,10 @@ def resample(lifted: LiftedTake, from_fps: float | None, to_fps: float) -> Lifte
 
     quat = continuous_quaternions(slerp(lifted.head_quaternion[i0], lifted.head_quaternion[i1], w))
     head = matrix_to_euler(quaternion_to_matrix(quat))
+    torso_q = torso = None
+    if lifted.torso_quaternion is not None:
+        torso_q = continuous_quaternions(slerp(lifted.torso_quaternion[i0], lifted.torso_quaternion[i1], w))
+        torso = matrix_to_euler(quaternion_to_matrix(torso_q))
 
     def opt(x: np.ndarray | None) -> np.ndarray | None:
         return None if x is None else _lerp(x, i0, i1, w)
@@ -81,6 +85,7 @@ def resample(lifted: LiftedTake, from_fps: float | None, to_fps: float) -> Lifte
                      head_rotation=head, head_quaternion=quat, jaw=_lerp(lifted.jaw, i0, i1, w),
                      finger_curl=_lerp(lifted.finger_curl, i0, i1, w), eyelids=opt(lifted.eyelids),
                      brows=opt(lifted.brows), arm_depth_sign=lifted.arm_depth_sign[nearest].copy(),
+                     torso_rotation=torso, torso_quaternion=torso_q,
                      clamped_frames=dict(lifted.clamped_frames), info=info)
     out.check()
     return out

@@ -99,6 +99,22 @@ def smooth_tracks(x: np.ndarray, fps: float, smoothing: float, *, method: str = 
     return y + base
 
 
+def smooth_seconds(x: np.ndarray, fps: float, sigma_s: float) -> np.ndarray:
+    """Gaussian zero-phase smoothing of ``(F, ...)`` with a standard deviation of ``sigma_s`` seconds (any size).
+
+    The same filter as :func:`smooth_tracks` (constant tracks stay exact, the mean is kept), for callers whose
+    kernel is not tied to the user's smoothing setting (the trunk angles, :mod:`.torso`).
+    """
+    x = np.asarray(x, np.float64)
+    sigma = float(sigma_s) * float(fps)
+    if sigma <= 0.0 or x.shape[0] < 2:
+        return x.copy()
+    d = x - x[:1]
+    y = _gaussian(d, sigma)
+    y += d.mean(axis=0, keepdims=True) - y.mean(axis=0, keepdims=True)
+    return y + x[:1]
+
+
 def smooth_angles(a: np.ndarray, fps: float, smoothing: float, *, method: str = "gaussian") -> np.ndarray:
     """:func:`smooth_tracks` for angles in radians ``(F, ...)``: unwrapped along time, smoothed, wrapped to (−π, π]."""
     a = np.unwrap(np.asarray(a, np.float64), axis=0)
@@ -106,4 +122,5 @@ def smooth_angles(a: np.ndarray, fps: float, smoothing: float, *, method: str = 
     return np.angle(np.exp(1j * y))
 
 
-__all__ = ["MAX_SIGMA_S", "METHODS", "check_smoothing", "sigma_frames", "smooth_angles", "smooth_tracks"]
+__all__ = ["MAX_SIGMA_S", "METHODS", "check_smoothing", "sigma_frames", "smooth_angles", "smooth_seconds",
+           "smooth_tracks"]

@@ -6,7 +6,8 @@ Pipeline (each step in its own module):
 2. scale pixels to rig units by shoulder width, the neck on the rig's neck (:mod:`.scale`);
 3. amplify or damp the arm motion about its mean (``strength``) and lift the arms (:mod:`.arms`);
 4. head rotation relative to the take's neutral pose (:mod:`.head`); jaw, eyelids, brows (:mod:`.face`);
-   finger curls (:mod:`.hands`); ``strength`` scales these about their take means, then they are clamped.
+   finger curls (:mod:`.hands`); upper-body lean and twist (:mod:`.torso`); ``strength`` scales these about
+   their take means (the angles: about the neutral pose), then they are clamped.
 
 Rig space: Z up, the character faces −Y, its left is +X; side index 0 = right, 1 = left.
 """
@@ -33,6 +34,7 @@ from .rig import RigMeasurements
 from .rotations import continuous_quaternions, euler_to_quaternion
 from .scale import fit_plane_map
 from .smoothing import check_smoothing, smooth_tracks
+from .torso import TORSO_LIMITS_DEG, clamp_torso, torso_angles
 
 FORMAT: Final = "sdt-lifted-take"
 VERSION: Final = 1
@@ -41,7 +43,8 @@ CONVENTION: Final = ("rig space: Z up, character faces -Y, character's left is +
                      "R = Rz(yaw) Rx(pitch) Ry(roll) (Blender 'YXZ'), relative to the take's neutral head; "
                      "quaternions (w, x, y, z)")
 ARRAYS: Final = ("shoulder", "elbow", "wrist", "elbow_pole", "head_rotation", "head_quaternion", "jaw",
-                 "finger_curl", "eyelids", "brows", "arm_depth_sign")
+                 "finger_curl", "eyelids", "brows", "arm_depth_sign", "torso_rotation", "torso_quaternion")
+OPTIONAL: Final = ("eyelids", "brows", "torso_rotation", "torso_quaternion")  # None allowed (older files: torso)
 _SIDE_TAG: Final = ("R", "L")
 _ARM_POINTS: Final = slice(R_SHOULDER, L_WRIST + 1)  # shoulders, elbows, wrists (121 points 1-6)
 
@@ -63,9 +66,13 @@ class LiftedTake:
         eyelids: ``(F, 2)`` closure in [0, 1] (right, left), or None without a face.
         brows: ``(F, 2)`` raise in [0, 1] (right, left), or None without a face.
         arm_depth_sign: ``(F, 2, 2)`` int8 depth signs of (upper arm, forearm), +1 toward the camera (−Y).
+        torso_rotation: ``(F, 3)`` chest (yaw, pitch, roll) radians relative to the neutral posture, clamped, in
+            the head's convention; None in takes lifted before it existed.
+        torso_quaternion: ``(F, 4)`` the same as unit quaternions (w, x, y, z), sign-continuous, or None.
         clamped_frames: frames clamped per track: ``upper_arm.R``, ``forearm.R``, ``upper_arm.L``, ``forearm.L``
             (2-D segment longer than the rig's), ``head.yaw``, ``head.pitch``, ``head.roll``, ``jaw`` (at its
-            maximum), ``fingers.R``, ``fingers.L`` (frames with any joint at a limit).
+            maximum), ``fingers.R``, ``fingers.L`` (frames with any joint at a limit), ``torso.yaw``,
+            ``torso.pitch``, ``torso.roll``.
         info: JSON-friendly facts: scale, anchors, neutral head, solver, missing frames, settings.
     """
 
@@ -82,6 +89,8 @@ class LiftedTake:
     eyelids: np.ndarray | None
     brows: np.ndarray | None
     arm_depth_sign: np.ndarray
+    torso_rotation: np.ndarray | None = None
+    torso_quaternion: np.ndarray | None = None
     clamped_frames: dict[str, int] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
 
@@ -119,7 +128,7 @@ class LiftedTake:
         arrays = {}
         for name in ARRAYS:
             value = d.get(name)
-            if value is None and name not in ("eyelids", "brows"):
+            if value is None and name not in OPTIONAL:
                 raise KeypointError(f"lifted take: array {name!r} is missing")
             dtype = np.int8 if name == "arm_depth_sign" else np.float64
             arrays[name] = None if value is None else np.asarray(value, dtype)
@@ -154,7 +163,8 @@ class LiftedTake:
         n = self.num_frames
         shapes = {"shoulder": (n, 2, 3), "elbow": (n, 2, 3), "wrist": (n, 2, 3), "elbow_pole": (n, 2, 3),
                   "head_rotation": (n, 3), "head_quaternion": (n, 4), "jaw": (n,), "finger_curl": (n, 2, 5, 3),
-                  "eyelids": (n, 2), "brows": (n, 2), "arm_depth_sign": (n, 2, 2)}
+                  "eyelids": (n, 2), "brows": (n, 2), "arm_depth_sign": (n, 2, 2), "torso_rotation": (n, 3),
+                  "torso_quaternion": (n, 4)}
         for name, shape in shapes.items():
             value = getattr(self, name)
             if value is not None and np.shape(value) != shape:
@@ -205,7 +215,7 @@ def _lift_fingers(kp: np.ndarray, strength: float, shoulder_width_px: float) -> 
     return curl, missing
 
 
-def _clamp_counts(arms: ArmLift, face: _Face, curl: np.ndarray) -> dict[str, int]:
+def _clamp_counts(arms: ArmLift, face: _Face, curl: np.ndarray, torso_clamped: np.ndarray) -> dict[str, int]:
     """Frames clamped per track (see :attr:`LiftedTake.clamped_frames`)."""
     counts = {}
     for side, tag in enumerate(_SIDE_TAG):
@@ -217,6 +227,8 @@ def _clamp_counts(arms: ArmLift, face: _Face, curl: np.ndarray) -> dict[str, int
     limits = curl_limits()
     for side, tag in enumerate(_SIDE_TAG):
         counts[f"fingers.{tag}"] = int(np.sum(np.any(curl[:, side] >= limits - 1e-12, axis=(1, 2))))
+    for k, name in enumerate(("yaw", "pitch", "roll")):
+        counts[f"torso.{name}"] = int(torso_clamped[:, k].sum())
     return counts
 
 
@@ -258,13 +270,15 @@ def lift_take(keypoints: np.ndarray, fps: float, rig: RigMeasurements, *, smooth
     # 3. Face and fingers: strength scales the outputs, which are then clamped to their ranges.
     face = _lift_face(kp, strength, head_method)
     curl, hand_missing = _lift_fingers(kp, strength, plane_map.shoulder_width_px)
+    torso, torso_clamped = clamp_torso(strength * torso_angles(kp, fps))
 
     info = {
         "frames": kp.shape[0], "arm_mode": arm_mode, "smoothing": smoothing, "smoothing_method": smoothing_method,
         "strength": strength, "scale": plane_map.scale, "shoulder_width_px": plane_map.shoulder_width_px,
         "anchor": {SIDES[s]: arms.anchor[s].tolist() for s in range(2)},
         "head_solver": face.solver, "neutral_head_deg": np.rad2deg(face.neutral).tolist(),
-        "head_limits_deg": list(HEAD_LIMITS_DEG), "jaw_max_deg": JAW_MAX_DEG, "brow_range": BROW_RANGE,
+        "head_limits_deg": list(HEAD_LIMITS_DEG), "torso_limits_deg": list(TORSO_LIMITS_DEG),
+        "jaw_max_deg": JAW_MAX_DEG, "brow_range": BROW_RANGE,
         "missing_face_frames": face.missing,
         "missing_hand_frames": {"right": hand_missing[0], "left": hand_missing[1]},
         "missing_points": int((~ok).sum()),
@@ -273,7 +287,9 @@ def lift_take(keypoints: np.ndarray, fps: float, rig: RigMeasurements, *, smooth
                      elbow_pole=arms.pole, head_rotation=face.head,
                      head_quaternion=continuous_quaternions(euler_to_quaternion(face.head)), jaw=face.jaw,
                      finger_curl=curl, eyelids=face.eyelids, brows=face.brows, arm_depth_sign=arms.sign,
-                     clamped_frames=_clamp_counts(arms, face, curl), info=info)
+                     torso_rotation=torso,
+                     torso_quaternion=continuous_quaternions(euler_to_quaternion(torso)),
+                     clamped_frames=_clamp_counts(arms, face, curl, torso_clamped), info=info)
     out.check()
     return out
 
