@@ -1,4 +1,4 @@
-"""The ``sdt`` command line: generate, preview, demo, info, import-reference, bench."""
+"""The ``sdt`` command line: generate, preview, demo, info, import-reference, bench, usd-inspect, ..."""
 
 from __future__ import annotations
 
@@ -171,6 +171,48 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _frame_list(text: str) -> list[float]:
+    try:
+        return [float(part) for part in text.split(",") if part.strip()]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"frames must be numbers separated by commas, got {text!r}") from exc
+
+
+def cmd_usd_inspect(args: argparse.Namespace) -> int:
+    from .usdskel.readback import compliance, read_joint_transforms, to_json
+
+    readback = to_json(read_joint_transforms(args.file, args.frames or []))
+    checks = compliance(args.file)
+    readback["compliance"] = checks
+    failed = bool(checks["failed_checks"] or checks["errors"])
+    if args.json:
+        print(json.dumps(readback))
+    else:
+        audio = readback["audio"]
+        print(f"{'file':>16}: {readback['path']}")
+        print(f"{'skel root':>16}: {readback['skel_root']}")
+        print(f"{'skeleton':>16}: {readback['skeleton']} ({len(readback['joint_order'])} joints)")
+        print(f"{'animation':>16}: {readback['animation']}")
+        print(f"{'time codes':>16}: {readback['start']:g}..{readback['end']:g} at {readback['fps']:g} per second")
+        print(f"{'up, m per unit':>16}: {readback['up_axis']}, {readback['meters_per_unit']:g}")
+        for mesh in readback["meshes"]:
+            print(f"{'mesh':>16}: {mesh['path']} ({mesh['points']} points, {mesh['faces']} faces, "
+                  f"{mesh['influences_per_point']} influences, skeleton {mesh['skeleton']})")
+        if audio:
+            print(f"{'audio':>16}: {audio['path']} {audio['file_path']} -> {audio['resolved']} "
+                  f"({audio['start_time']:g}..{audio['end_time']:g}, {audio['aural_mode']})")
+        for frame, joints in readback["skel_transforms"].items():
+            print(f"{'frame ' + frame:>16}: " + ", ".join(
+                f"{name} at ({m[0][3]:.4f}, {m[1][3]:.4f}, {m[2][3]:.4f})" for name, m in list(joints.items())[:3])
+                + (" ..." if len(joints) > 3 else ""))
+        verdict = "failed" if failed else "passed"
+        print(f"{'compliance':>16}: {verdict} ({len(checks['failed_checks'])} failed checks, "
+              f"{len(checks['errors'])} errors, {len(checks['warnings'])} warnings)")
+    for line in checks["failed_checks"] + checks["errors"] + checks["warnings"]:
+        print(line, file=sys.stderr)
+    return 1 if failed and args.check else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sdt", description="Speech -> 2D upper-body gesture keypoints (SDT).")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
@@ -266,6 +308,14 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--long-minutes", type=float, default=30.0, help="speech length of the memory test (default 30)")
     b.add_argument("-o", "--output", help="also write the figures as JSON here")
     b.set_defaults(func=cmd_bench)
+
+    u = sub.add_parser("usd-inspect", help="read a UsdSkel file back: prims, time codes, joints, compliance")
+    u.add_argument("file", help="USD file (.usd, .usda, .usdc)")
+    u.add_argument("--frames", type=_frame_list, help="time codes to evaluate the joints at, e.g. 1,10,20")
+    u.add_argument("--json", action="store_true", help="print everything as JSON (matrices in Blender's convention)")
+    u.add_argument("--check", action="store_true",
+                   help="exit 1 when UsdUtils.ComplianceChecker reports failed checks or errors")
+    u.set_defaults(func=cmd_usd_inspect)
     return parser
 
 
