@@ -23,6 +23,8 @@ from .core_path import ensure_importable
 ensure_importable()
 
 from sdt_core.lifting import LiftedTake, RigMeasurements  # noqa: E402
+from sdt_core.lifting.posing import NECK_SHARE as NECK_SHARE  # noqa: E402
+from sdt_core.lifting.posing import ORDER, RestBone, pose_upper_body  # noqa: E402
 
 log = logging.getLogger(__name__)
 
@@ -31,6 +33,10 @@ FINGERS = ("thumb", "index", "middle", "ring", "pinky")
 JOINTS = ("01", "02", "03")
 HELPER_PREFIX = "SDT_tmp_"
 PRE_BEND = math.radians(10.0)  # initial elbow flex (local X) the IK solve starts from
+# A closure of 1 turns the upper lid this far about its local X. The default character's open lid edge sits 37°
+# above the eye's front and a shut one about 35° below it (docs/rigs.md), about what a human upper lid travels.
+EYELID_CLOSE = math.radians(70.0)
+BROW_LIFT = 0.026  # of the shoulder width, along the brow's local Y at a raise of 1: 9 mm on the default character
 
 
 class BridgeError(Exception):
@@ -157,33 +163,52 @@ def _x_rotations(angles: np.ndarray) -> list[Quaternion]:
     return [Quaternion((1.0, 0.0, 0.0), float(a)) for a in angles]
 
 
-NECK_SHARE = 0.35  # share of a head turn carried by the neck (a common animation split; the head keeps the rest)
+def _quats(values: np.ndarray) -> list[Quaternion]:
+    return [Quaternion(tuple(q)) for q in np.asarray(values, float)]
 
 
-def _partial(q: Quaternion, share: float) -> Quaternion:
-    return Quaternion().slerp(q, share)
+def _rest_chain(obj: bpy.types.Object, rigmap) -> dict[str, RestBone]:
+    """The upper-body chain roles the rig has (posing.ORDER), with rest heads, rotations and chain parents.
 
-
-def _local_rotations(obj: bpy.types.Object, bone: str, turns: list[Quaternion]) -> list[Quaternion]:
-    """Armature-space turns relative to the rest pose -> the bone's local rotations (R_rest⁻¹ · q · R_rest)."""
-    rest = obj.data.bones[bone].matrix_local.to_quaternion()
-    rest_inv = rest.inverted()
-    return [rest_inv @ q @ rest for q in turns]
+    A role's chain parent is the nearest mapped bone above it among these roles; bones in between are not driven
+    and stay at rest. The upper arms are included for their heads only (the IK poses them).
+    """
+    bones = obj.data.bones
+    present = {}
+    for role in ORDER:
+        name, control = _bone(rigmap, role), _control(rigmap, role)
+        if name and name in bones and (role.startswith("upper_arm") or (control and control in obj.pose.bones)):
+            present[role] = name
+    by_bone = {name: role for role, name in present.items()}
+    rest = {}
+    for role, name in present.items():
+        parent = bones[name].parent
+        while parent is not None and parent.name not in by_bone:
+            parent = parent.parent
+        parent_role = by_bone[parent.name] if parent is not None else None
+        if parent_role is not None and ORDER.index(parent_role) >= ORDER.index(role):
+            raise BridgeError(f"bone {name!r} ({role}) hangs below {parent.name!r} ({parent_role}); the upper-body "
+                              f"chain must run {' -> '.join(ORDER[:4])} with the clavicles under the trunk")
+        rest[role] = RestBone(np.array(bones[name].head_local, float),
+                              np.array(bones[name].matrix_local.to_quaternion(), float), parent_role)
+    return rest
 
 
 def _direct_rotations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict[str, list[Quaternion]]:
-    """Pose-bone name -> per-frame local rotation, for the neck and head, the jaw and the finger joints."""
+    """Pose-bone name -> per-frame local rotation: trunk, neck, head, clavicles, jaw and finger joints.
+
+    The trunk leans by the lifted torso turn, the head ends at the lifted head turn (the neck carrying NECK_SHARE
+    of it) whatever the trunk does, and the clavicles swing so that the upper arms' heads follow the lifted
+    shoulders (``sdt_core.lifting.posing``). The arm IK then reaches the wrist targets from there.
+    """
     out: dict[str, list[Quaternion]] = {}
-    head = _control(rigmap, "head")
-    if head and head in obj.pose.bones:
-        # The neck, where the rig has one, takes NECK_SHARE of the head's turn and the head the rest, so that the
-        # head ends up where the lifting put it (both turns share one axis, so they compose to the whole).
-        turns = [Quaternion(tuple(q)) for q in np.asarray(lifted.head_quaternion, float)]
-        neck = _control(rigmap, "neck")
-        share = NECK_SHARE if neck and neck in obj.pose.bones and neck != head else 0.0
-        if share:
-            out[neck] = _local_rotations(obj, _bone(rigmap, "neck"), [_partial(q, share) for q in turns])
-        out[head] = _local_rotations(obj, _bone(rigmap, "head"), [_partial(q, 1.0 - share) for q in turns])
+    rest = _rest_chain(obj, rigmap)
+    if "head" in rest:
+        pose = pose_upper_body(rest, np.asarray(lifted.head_quaternion, float), lifted.torso_quaternion,
+                               np.asarray(lifted.shoulder, float))
+        for role, local in pose.local.items():
+            out[_control(rigmap, role)] = _quats(local)
+        log.debug("upper-arm heads off the lifted shoulders: max %.4f", float(pose.shoulder_residual.max()))
     jaw = _control(rigmap, "jaw")
     if jaw and jaw in obj.pose.bones:
         out[jaw] = _x_rotations(np.asarray(lifted.jaw, float))
@@ -194,6 +219,26 @@ def _direct_rotations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict
                 name = _control(rigmap, f"{finger}.{joint}.{side}")
                 if name and name in obj.pose.bones:
                     out[name] = _x_rotations(curls[:, s, f, j])
+    if lifted.eyelids is not None:
+        for s, side in enumerate(SIDES):
+            name = _control(rigmap, f"eyelid_upper.{side}")
+            if name and name in obj.pose.bones:
+                out[name] = _x_rotations(EYELID_CLOSE * np.asarray(lifted.eyelids, float)[:, s])
+    return out
+
+
+def _direct_locations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict[str, np.ndarray]:
+    """Pose-bone name -> ``(F, 3)`` local location: the brows slide along their local Y as they raise."""
+    out: dict[str, np.ndarray] = {}
+    if lifted.brows is None:
+        return out
+    lift = BROW_LIFT * lifted.rig.shoulder_width
+    for s, side in enumerate(SIDES):
+        name = _control(rigmap, f"brow.{side}")
+        if name and name in obj.pose.bones:
+            loc = np.zeros((lifted.num_frames, 3))
+            loc[:, 1] = lift * np.asarray(lifted.brows, float)[:, s]
+            out[name] = loc
     return out
 
 
@@ -381,6 +426,9 @@ def apply_lifted(armature_obj: bpy.types.Object, rigmap, lifted: LiftedTake, *, 
         for name, quats in rotations.items():
             path, values = _rotation_tracks(obj.pose.bones[name], quats)
             _key_curves(temp, path, frames, values, name)
+            driven.append(name)
+        for name, loc in _direct_locations(obj, rigmap, lifted).items():
+            _key_curves(temp, f'pose.bones["{name}"].location', frames, loc, name)
             driven.append(name)
         compat.assign_action(obj, temp)
         view_layer.objects.active = obj
