@@ -20,6 +20,9 @@ from .properties import GenerateSettings, get_scene_settings, template_spec
 
 log = logging.getLogger(__name__)
 BACKGROUND_TIMEOUT_S = 1800.0
+# The worker restarts done/total at each stage ("loading model" 0/1, "generating" i/n, "lifting" 0/1): the part
+# of the progress bar each stage fills, so the bar moves forward only (unknown stages hold it where it is).
+STAGE_SPANS = {"loading model": (0.0, 0.1), "generating": (0.1, 0.9), "lifting": (0.9, 1.0)}
 
 
 class SettingsError(Exception):
@@ -168,6 +171,7 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
     _timer = None
     _job: runner.Job | None = None
     _work_dir: Path | None = None
+    _fraction = 0.0
 
     def _prepare(self, context: bpy.types.Context) -> bool:
         try:
@@ -261,6 +265,12 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
         wm.progress_end()
         self._status(context, None)
 
+    def _progress_value(self, progress: runner.Progress) -> int:
+        """The bar's value for the job's progress: the stage's span of the bar, never lower than before."""
+        low, high = STAGE_SPANS.get(progress.stage, (self._fraction, self._fraction))
+        self._fraction = max(self._fraction, low + (high - low) * progress.fraction)
+        return int(self._fraction * (compat.progress_scale() - 1))
+
     def modal(self, context: bpy.types.Context, event) -> set[str]:
         if event.type == "ESC":
             self._job.cancel()
@@ -272,7 +282,7 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
             return {"PASS_THROUGH"}
         if not self._job.poll():
             progress = self._job.progress
-            context.window_manager.progress_update(int(progress.fraction * (compat.progress_scale() - 1)))
+            context.window_manager.progress_update(self._progress_value(progress))
             self._status(context, f"SDT: {progress.stage} {progress.done}/{progress.total} (Esc cancels)")
             return {"RUNNING_MODAL"}
         self._end_modal(context)
