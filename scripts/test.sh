@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The whole test suite, from nothing: virtual environment, dependencies, lint, the Python tests (slow ones
 # included), the Blender tests under Blender 3.4 (Debian's binary, installed with apt when missing and root) and
-# under the bpy 5.0 module, then the video-extraction tests in their own environment (MediaPipe's OpenCV clashes
-# with the headless one of the main environment).
+# under the bpy 5.0 module, the add-on's interactive path in a Blender 3.4 window under Xvfb (scripts/ui_tests.sh;
+# xvfb likewise installed with apt), then the video-extraction tests in their own environment (MediaPipe's OpenCV
+# clashes with the headless one of the main environment).
 #   bash scripts/test.sh [PYTEST ARGS ...]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh" test
@@ -13,6 +14,8 @@ echo "[test] pytest"
 python -m pytest "$@"
 echo "[test] blender tests"
 bash scripts/blender_tests.sh
+echo "[test] UI tests: the add-on's modal path in a Blender 3.4 window under Xvfb"
+bash scripts/ui_tests.sh
 echo "[test] video extraction (MediaPipe, .venv-pose)"
 bash scripts/pose_env.sh
 .venv-pose/bin/python -m pytest tests/test_video_extract.py tests/test_video_mapping.py -q -p no:cacheprovider

@@ -1,0 +1,467 @@
+"""The add-on's interactive path in a real Blender window (scripts/ui_tests.sh runs this under Xvfb).
+
+    xvfb-run -a -s "-screen 0 1600x900x24" blender --factory-startup --enable-event-simulate -noaudio \
+        -p 0 0 1600 900 --python scripts/ui_test_driver.py -- RESULT.json
+
+Everything is driven from ``bpy.app.timers`` (a generator, one step per tick, so Blender keeps running its event
+loop in between), with a window / VIEW_3D area / WINDOW region context override, so that
+``bpy.ops.sdt.generate_gestures('INVOKE_DEFAULT')`` takes the modal path a user's click takes. Blender 3.4's Python
+has no torch: the operator runs the core as a worker process (the repository's ``.venv/bin/python``).
+
+Checks (one ``PASS``/``FAIL`` line each, then ``ui tests: N passed, M failed``; RESULT.json holds the same):
+
+1. a modal run completes (RUNNING_MODAL, then FINISHED), a new action named after the audio is assigned, the bones
+   move over frames, the driver's own 0.05 s timer kept ticking while the worker ran, progress was reported;
+2. one ``ed.undo`` removes exactly the result (action, sound strip, frame range; the user's action is back);
+3. Esc (a simulated ESC press) while the worker runs: the worker's process group is gone, nothing changed, the
+   status text is cleared;
+4. an unreadable audio file in modal mode: an error is reported and nothing changed.
+
+What the operator reports is observed from outside, without hooks in the product code: the operator class's
+``_status`` (status and header text), ``_progress_value`` (what goes to ``WindowManager.progress_update``, which
+cannot be read back), ``_prepare`` (the job, its worker process and folder) and ``modal`` (events, the result) are
+wrapped on the class here. Reports are read back from an Info editor (the bottom timeline is turned into one). The
+driver quits Blender itself (a watchdog quits after ``WATCHDOG_S``); the shell script adds an outer ``timeout``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import signal
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+
+import bpy  # noqa: TID251 (runs inside Blender)
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+import addon  # noqa: E402  (after the path: the add-on package lives in the repository)
+from addon import compat, operators  # noqa: E402
+
+RESULT = Path(sys.argv[sys.argv.index("--") + 1]) if "--" in sys.argv[:-1] else None
+CHARACTER = REPO / "rigs" / "default_character.blend"
+SOURCE = REPO / "sdt_core" / "data" / "demo_speech.wav"
+ARMATURE = "SDT_Character"
+CLIP_S = 4.0
+FPS = 24
+START = 11
+TICK_S = 0.05
+RUN_TIMEOUT_S = 90.0
+WATCHDOG_S = 240.0
+PRIOR = "user animation"
+
+T0 = time.perf_counter()
+TMP = Path(tempfile.mkdtemp(prefix="sdt_ui_test_"))
+results: list[dict] = []
+numbers: dict = {}
+
+
+def say(text: str) -> None:
+    print(text, flush=True)
+
+
+def check(name: str, ok: bool, detail: str = "") -> bool:
+    results.append({"check": name, "ok": bool(ok), "detail": detail})
+    say(f"[ui-test] {'PASS' if ok else 'FAIL'} {name}" + (f": {detail}" if detail else ""))
+    return bool(ok)
+
+
+# --- reports: read back from an Info editor (the window manager's report list has no Python API) -------------
+
+def _info_area():
+    window = bpy.context.window_manager.windows[0]
+    area = next((a for a in window.screen.areas if a.type == "INFO"), None)
+    if area is None:  # the smallest editor that is not the 3D view (the timeline) becomes an Info editor
+        area = min((a for a in window.screen.areas if a.type != "VIEW_3D"), key=lambda a: a.width * a.height)
+        area.type = "INFO"
+    return window, area, next(r for r in area.regions if r.type == "WINDOW")
+
+
+def take_reports() -> list[str]:
+    """The message lines of every report in the window manager's list since the last call (the list is emptied).
+
+    The Info editor's operators are the only way to read the list from Python in 3.4: select all, copy to the
+    clipboard (messages only: the type is not copied and the editor's type filter does not apply to its
+    operators), delete. Lines of the operator log (``bpy.ops....``) are left out.
+    """
+    window, area, region = _info_area()
+    wm = bpy.context.window_manager
+    with bpy.context.temp_override(window=window, screen=window.screen, area=area, region=region):
+        bpy.ops.info.select_all(action="SELECT")
+        wm.clipboard = ""
+        bpy.ops.info.report_copy()
+        text = wm.clipboard
+        bpy.ops.info.report_delete()
+    return [line for line in text.splitlines() if line.strip() and not line.startswith("bpy.ops.")]
+
+
+# --- observation (wrapping, test side only) -------------------------------------------------------------------
+
+class Observed:
+    """What the operator did, recorded by wrappers around its methods and ``Job.poll``."""
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.op = None
+        self.job = None
+        self.status: list[str | None] = []
+        self.reports: list[str] = []
+        self.progress: list[tuple[str, int, int, int]] = []  # stage, done, total, value passed to progress_update
+        self.modal_returns: list[str] = []
+        self.timer_events = 0
+        self.ended: str | None = None
+        self.end_event = None
+        self.events: list = []
+        self.end_t = self.end_call_s = 0.0
+        self.timer_after = self.work_dir_after = self.work_dir = None
+
+
+OBS = Observed()
+OP = operators.SDT_OT_generate_gestures
+
+
+def _install_wrappers() -> None:
+    orig_status, orig_prepare, orig_modal = OP._status, OP._prepare, OP.modal
+    orig_value = OP._progress_value
+
+    def status(self, context, text):
+        OBS.status.append(text)
+        return orig_status(self, context, text)
+
+    def prepare(self, context):
+        OBS.op = self
+        ok = orig_prepare(self, context)
+        OBS.job, OBS.work_dir = self._job, self._work_dir
+        return ok
+
+    def modal(self, context, event):
+        if event.type == "TIMER":
+            OBS.timer_events += 1
+        OBS.events.append(event.type)
+        start = time.perf_counter()
+        out = orig_modal(self, context, event)
+        if out != {"PASS_THROUGH"} and out != {"RUNNING_MODAL"}:
+            OBS.ended = ",".join(sorted(out))
+            OBS.end_t, OBS.end_call_s = time.perf_counter(), time.perf_counter() - start
+            OBS.end_event = event.type
+            OBS.timer_after, OBS.work_dir_after = self._timer, self._work_dir
+        OBS.modal_returns.append(",".join(sorted(out)))
+        return out
+
+    def progress_value(self, progress):
+        value = orig_value(self, progress)
+        if not OBS.progress or OBS.progress[-1] != (progress.stage, progress.done, progress.total, value):
+            OBS.progress.append((progress.stage, progress.done, progress.total, value))
+        return value
+
+    OP._status, OP._prepare, OP.modal, OP._progress_value = status, prepare, modal, progress_value
+
+
+# --- scene helpers ---------------------------------------------------------------------------------------------
+
+def _view3d():
+    window = bpy.context.window_manager.windows[0]
+    area = max((a for a in window.screen.areas if a.type == "VIEW_3D"), key=lambda a: a.width * a.height)
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    return window, area, region
+
+
+def _override():
+    window, area, region = _view3d()
+    return bpy.context.temp_override(window=window, screen=window.screen, area=area, region=region)
+
+
+def snapshot() -> dict:
+    """Everything a generation may change."""
+    scene = bpy.context.scene
+    obj = bpy.data.objects[ARMATURE]
+    strips = compat.sequencer_strips(scene) if scene.sequence_editor is not None else []
+    action = obj.animation_data.action if obj.animation_data else None
+    return {
+        "objects": sorted(o.name for o in bpy.data.objects),
+        "actions": sorted(a.name for a in bpy.data.actions),
+        "constraints": sum(len(pb.constraints) for o in bpy.data.objects if o.pose for pb in o.pose.bones),
+        "sounds": sorted(s.name for s in bpy.data.sounds),
+        "strips": sorted(s.name for s in strips),
+        "frame_range": [scene.frame_start, scene.frame_end],
+        "frame_current": scene.frame_current,
+        "armature_action": action.name if action else None,
+        "prior_fake_user": bpy.data.actions[PRIOR].use_fake_user if PRIOR in bpy.data.actions else None,
+        "mode": obj.mode,
+    }
+
+
+def _diff(a: dict, b: dict) -> str:
+    return "; ".join(f"{k}: {a[k]} -> {b[k]}" for k in a if a[k] != b.get(k)) or "none"
+
+
+def bone_motion(obj, first: int, last: int) -> float:
+    """Largest distance (m) any bone's head travels from its place at ``first`` over frames first..last."""
+    scene = bpy.context.scene
+    keep = scene.frame_current
+    ref, most = None, 0.0
+    for frame in range(first, last + 1, 4):
+        scene.frame_set(frame)
+        heads = [pb.head.copy() for pb in obj.pose.bones]
+        if ref is None:
+            ref = heads
+        most = max(most, max((h - r).length for h, r in zip(heads, ref, strict=False)))
+    scene.frame_set(keep)
+    return most
+
+
+def group_alive(pid: int) -> bool:
+    try:
+        os.killpg(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def setup() -> None:
+    from bench.addon_bake import tiled_wav  # 16-bit PCM from the float source, stdlib + numpy (3.4 has no soundfile)
+
+    bpy.ops.wm.open_mainfile(filepath=str(CHARACTER))
+    if not hasattr(bpy.types.Scene, "sdt"):
+        addon.register()
+    clip = tiled_wav(SOURCE, CLIP_S, TMP / "ui_clip.wav")
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = FPS, 1.0
+    scene.frame_start, scene.frame_end, scene.frame_current = 1, 20, 1
+    settings = scene.sdt
+    settings.audio_source = "FILE"
+    settings.audio_path = str(clip)
+    settings.take_mode = "TEMPLATE"
+    settings.template_index = 0
+    settings.start_frame = START
+    obj = bpy.data.objects[ARMATURE]
+    settings.armature = obj
+    for o in bpy.context.view_layer.objects:
+        o.select_set(o is obj)
+    bpy.context.view_layer.objects.active = obj
+    # the user's own animation, which the run must keep and one undo must bring back
+    prior = compat.new_action(PRIOR, obj)
+    bone = obj.pose.bones[0].name
+    curve = compat.new_fcurve(prior, f'pose.bones["{bone}"].location', 0, bone)
+    curve.keyframe_points.insert(1, 0.0)
+    curve.keyframe_points.insert(20, 0.01)
+    compat.assign_action(obj, prior)
+    numbers["clip"] = str(clip)
+
+
+# --- the steps -------------------------------------------------------------------------------------------------
+
+def _invoke() -> tuple[set, float]:
+    OBS.reset()
+    take_reports()
+    start = time.perf_counter()
+    with _override():
+        out = bpy.ops.sdt.generate_gestures("INVOKE_DEFAULT")
+    return out, time.perf_counter() - start
+
+
+def _wait_for_end(ticks: list):
+    """Yield ticks until the modal operator ended (or RUN_TIMEOUT_S); ``ticks`` gets each tick's time."""
+    start = time.perf_counter()
+    while OBS.ended is None and time.perf_counter() - start < RUN_TIMEOUT_S:
+        ticks.append(time.perf_counter())
+        yield TICK_S
+    OBS.reports = take_reports()
+
+
+def steps():
+    with _override():
+        bpy.ops.ed.undo_push(message="SDT UI test: setup")
+    yield 0.5
+    base = snapshot()
+    numbers["baseline"] = base
+    take_reports()  # the Info editor is ready; the list is empty
+    idle: list[float] = []
+    t = time.perf_counter()
+    while time.perf_counter() - t < 1.0 or len(idle) < 10:
+        idle.append(time.perf_counter())
+        yield TICK_S
+    numbers["idle_ticks_per_s"] = round((len(idle) - 1) / (idle[-1] - idle[0]), 1)
+    numbers["idle_first_gaps_s"] = [round(b - a, 3) for a, b in itertools.pairwise(idle)][:5]
+
+    # (1) a modal run
+    out, invoke_s = _invoke()
+    numbers["invoke_s"] = round(invoke_s, 2)
+    check("invoke returns RUNNING_MODAL", out == {"RUNNING_MODAL"}, f"{out} after {invoke_s:.2f} s in invoke")
+    if out != {"RUNNING_MODAL"}:
+        return
+    job = OBS.job
+    numbers["mode"] = job.mode
+    ticks: list[float] = []
+    started = time.perf_counter()
+    yield from _wait_for_end(ticks)
+    run_s = time.perf_counter() - started
+    after = snapshot()
+    gaps = [b - a for a, b in itertools.pairwise(ticks)]
+    numbers.update(run_s=round(run_s + invoke_s, 2), driver_ticks=len(ticks), modal_timer_events=OBS.timer_events,
+                   max_tick_gap_s=round(max(gaps), 3) if gaps else None,
+                   progress=[list(p) for p in OBS.progress], status_updates=len(OBS.status),
+                   status=list(dict.fromkeys(OBS.status)), reports=OBS.reports)
+    check("modal run finishes", OBS.ended == "FINISHED",
+          f"{OBS.ended} after {run_s + invoke_s:.1f} s ({job.mode} core); reports {OBS.reports}")
+    expected = f"{Path(numbers['clip']).stem} row 0"
+    new = sorted(set(after["actions"]) - set(base["actions"]))
+    check("one new action named after the audio, assigned", new == [expected] and after["armature_action"] == expected,
+          f"new {new}, assigned {after['armature_action']!r}, expected {expected!r}")
+    check("the user's action is kept (fake user)", PRIOR in after["actions"] and after["prior_fake_user"] is True,
+          f"fake user {after['prior_fake_user']}")
+    obj = bpy.data.objects[ARMATURE]
+    moved = bone_motion(obj, START, START + int(CLIP_S * FPS) - 1)
+    check("bones move over the frames", moved > 0.01, f"largest bone-head travel {moved:.3f} m")
+    check("sound strip added, frame range extended",
+          len(after["strips"]) == len(base["strips"]) + 1
+          and after["frame_range"] == [1, START + int(CLIP_S * FPS) - 1],
+          f"strips {after['strips']}, frame range {after['frame_range']}")
+    check("no helper objects or constraints left",
+          after["objects"] == base["objects"] and after["constraints"] == base["constraints"])
+    rate = len(ticks) / run_s
+    longest = max(gaps) if gaps else run_s
+    check("Blender not blocked while the worker ran (its timers kept firing)",
+          len(ticks) >= 10 and OBS.timer_events >= 5 and longest < max(1.0, 0.5 * run_s),
+          f"{len(ticks)} driver ticks ({TICK_S} s timer; {rate:.1f}/s, idle {numbers['idle_ticks_per_s']}/s) and"
+          f" {OBS.timer_events} modal TIMER events in {run_s:.1f} s, longest gap {longest:.2f} s;"
+          f" invoke itself took {invoke_s:.2f} s")
+    values = [p[3] for p in OBS.progress]
+    stages = [p[0] for p in OBS.progress]
+    check("progress reported (progress_update values and status text)",
+          len(OBS.progress) >= 2 and max(values) > 0 and "lifting" in stages
+          and any(s and s.startswith("SDT: lifting") for s in OBS.status),
+          f"{len(OBS.progress)} distinct updates, values {values} of 0..{compat.progress_scale()}, stages {stages}")
+    check("progress never goes backwards", values == sorted(values), f"values {values}")
+    check("status text cleared at the end", bool(OBS.status) and OBS.status[-1] is None, f"last {OBS.status[-1:]}")
+    check("worker process gone after the run", job._proc is None or job._proc.poll() is not None)
+    check("work folder removed", OBS.work_dir is not None and not Path(OBS.work_dir).exists()
+          and OBS.work_dir_after is None and OBS.timer_after is None, str(OBS.work_dir))
+    yield 0.3
+
+    # (2) one undo removes exactly the result
+    with _override():
+        undo = bpy.ops.ed.undo()
+    yield 0.3
+    undone = snapshot()
+    check("one ed.undo restores the scene as it was before the run", undo == {"FINISHED"} and undone == base,
+          f"{undo}; differences: {_diff(base, undone)}")
+    check("after undo: the new action is gone, the user's action is assigned",
+          expected not in bpy.data.actions and undone["armature_action"] == PRIOR,
+          f"actions {undone['actions']}, assigned {undone['armature_action']!r}")
+    with _override():
+        redo = bpy.ops.ed.redo()
+    yield 0.3
+    redone = snapshot()
+    check("ed.redo brings the result back", redo == {"FINISHED"} and redone["armature_action"] == expected
+          and redone["strips"] == after["strips"], f"{redo}; assigned {redone['armature_action']!r}")
+    with _override():
+        bpy.ops.ed.undo()
+    yield 0.3
+    check("undo again: back to the scene before the run", snapshot() == base, _diff(base, snapshot()))
+    yield 1.5  # the first redraws after an undo rebuild the draw caches (slow in Xvfb's software GL)
+
+    # (3) Esc while the worker runs
+    out, _ = _invoke()
+    if not check("second run: invoke returns RUNNING_MODAL", out == {"RUNNING_MODAL"}, str(out)):
+        return
+    job = OBS.job
+    pid = job._proc.pid if job._proc is not None else None
+    t = time.perf_counter()
+    while time.perf_counter() - t < 0.8 and OBS.ended is None:
+        yield TICK_S
+    running = pid is not None and job._proc.poll() is None
+    window, _, _ = _view3d()
+    window.event_simulate(type="ESC", value="PRESS")
+    window.event_simulate(type="ESC", value="RELEASE")
+    esc_at = time.perf_counter()
+    ticks = []
+    yield from _wait_for_end(ticks)
+    numbers["esc_to_cancel_s"] = round(OBS.end_t - esc_at, 3)
+    numbers["esc_modal_call_s"] = round(OBS.end_call_s, 3)
+    cancelled = snapshot()
+    numbers["esc_modal_events"] = len(OBS.events)
+    warned = any("generation cancelled" in m for m in OBS.reports)
+    check("Esc cancels the modal run", running and OBS.ended == "CANCELLED" and OBS.end_event == "ESC" and warned,
+          f"worker running at Esc: {running}; operator ended {OBS.ended} on {OBS.end_event}"
+          f" {numbers['esc_to_cancel_s']} s later; reports {OBS.reports}")
+    code = job._proc.poll() if job._proc is not None else None
+    check("Esc: the worker was terminated and its process group is gone",
+          pid is not None and code == -signal.SIGTERM and not group_alive(pid), f"pid {pid}, exit code {code}")
+    check("Esc: the scene is unchanged", cancelled == base, _diff(base, cancelled))
+    check("Esc: status text cleared, timer removed, work folder removed",
+          bool(OBS.status) and OBS.status[-1] is None and OBS.timer_after is None and OBS.work_dir_after is None
+          and not Path(OBS.work_dir).exists(),
+          f"last status {OBS.status[-1:]}, work folder exists {Path(OBS.work_dir).exists()}")
+    yield 0.3
+
+    # (4) an unreadable audio file in modal mode
+    bad = TMP / "not_audio.wav"
+    bad.write_bytes(b"this is not a wav file" * 10)
+    bpy.context.scene.sdt.audio_path = str(bad)
+    base_bad = snapshot()
+    out, _ = _invoke()
+    check("bad audio: invoke returns RUNNING_MODAL (the file exists; the core rejects it)",
+          out == {"RUNNING_MODAL"}, str(out))
+    if out == {"RUNNING_MODAL"}:
+        yield from _wait_for_end([])
+    failed = snapshot()
+    errors = [m for m in OBS.reports if m.startswith("generation failed:")]
+    check("bad audio: the run ends with an error report", OBS.ended == "CANCELLED" and bool(errors),
+          f"ended {OBS.ended}; error {errors[:1]}")
+    check("bad audio: the scene is unchanged, status cleared",
+          failed == base_bad and bool(OBS.status) and OBS.status[-1] is None, _diff(base_bad, failed))
+
+
+_STEPS = None
+
+
+def _finish_and_quit() -> None:
+    failed = sum(not r["ok"] for r in results)
+    passed = len(results) - failed
+    if not results:
+        check("the driver ran", False)
+        failed = 1
+    numbers["total_s"] = round(time.perf_counter() - T0, 1)
+    say(f"[ui-test] numbers: {json.dumps({k: v for k, v in numbers.items() if k != 'baseline'})}")
+    summary = f"ui tests (Blender {bpy.app.version_string}, window): {passed} passed, {failed} failed"
+    say(f"[ui-test] {summary}")
+    if RESULT is not None:
+        RESULT.write_text(json.dumps({"passed": passed, "failed": failed, "summary": summary, "checks": results,
+                                      "numbers": numbers}, indent=1))
+    bpy.ops.wm.quit_blender()
+
+
+def _tick():
+    global _STEPS
+    try:
+        if time.perf_counter() - T0 > WATCHDOG_S:
+            check("finished within the watchdog", False, f"{WATCHDOG_S} s passed")
+            raise StopIteration
+        if _STEPS is None:
+            _STEPS = steps()
+        return next(_STEPS)
+    except StopIteration:
+        pass
+    except Exception:
+        check("driver raised no exception", False, traceback.format_exc())
+    _finish_and_quit()
+    return None
+
+
+try:
+    setup()
+    _install_wrappers()
+except Exception:
+    check("setup", False, traceback.format_exc())
+bpy.app.timers.register(_tick, first_interval=1.0, persistent=True)
