@@ -77,3 +77,29 @@ def select_bone(obj: bpy.types.Object, name: str, state: bool) -> None:
 
 def remove_action(action: bpy.types.Action) -> None:
     bpy.data.actions.remove(action, do_unlink=True)
+
+
+def corner_normals(mesh: bpy.types.Mesh):
+    """(loops, 3) numpy array of per-corner (face-varying) normals: 4.1 has ``Mesh.corner_normals``; before it
+    ``calc_normals_split`` fills ``MeshLoop.normal``. None when the mesh has no loops."""
+    import numpy as np
+
+    count = len(mesh.loops)
+    if count == 0:
+        return None
+    out = np.empty(count * 3)
+    if hasattr(mesh, "corner_normals"):
+        mesh.corner_normals.foreach_get("vector", out)
+    else:
+        mesh.calc_normals_split()
+        mesh.loops.foreach_get("normal", out)
+    return out.reshape(-1, 3)
+
+
+def has_operator(module: str, name: str) -> bool:
+    """Whether ``bpy.ops.<module>.<name>`` exists (``hasattr`` is always True: bpy.ops resolves names lazily)."""
+    try:
+        getattr(getattr(bpy.ops, module), name).get_rna_type()
+    except (AttributeError, KeyError):
+        return False
+    return True

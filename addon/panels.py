@@ -59,6 +59,7 @@ class SDT_PT_generate(bpy.types.Panel):
         col.prop(settings, "start_frame")
         col.prop(settings, "action_name")
         layout.operator("sdt.generate_gestures", icon="PLAY_SOUND")
+        layout.operator("sdt.export_usd", icon="EXPORT")
 
 
 class SDT_PT_rig(bpy.types.Panel):

@@ -6,12 +6,13 @@ import logging
 
 import bpy
 
-from . import operators, panels, preferences, properties
+from . import operators, panels, preferences, properties, usd_operator
 
 CLASSES = (
     preferences.SDT_AddonPreferences,
     properties.SDT_SceneSettings,
     operators.SDT_OT_generate_gestures,
+    usd_operator.SDT_OT_export_usd,
     panels.SDT_PT_generate,
     panels.SDT_PT_rig,
 )
@@ -23,9 +24,15 @@ def register() -> None:
         bpy.utils.register_class(cls)
     bpy.types.Scene.sdt = bpy.props.PointerProperty(type=properties.SDT_SceneSettings, name="SDT gestures",
                                                     description="Settings of the SDT gesture generator")
+    bpy.types.TOPBAR_MT_file_export.append(_export_menu)
+
+
+def _export_menu(self, _context) -> None:
+    self.layout.operator("sdt.export_usd", text="SDT character (.usd)")
 
 
 def unregister() -> None:
+    bpy.types.TOPBAR_MT_file_export.remove(_export_menu)
     del bpy.types.Scene.sdt
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

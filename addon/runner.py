@@ -53,6 +53,15 @@ class Request:
     strength: float = 1.0
 
 
+@dataclass(frozen=True)
+class UsdRequest:
+    """Write a USD file from a saved ``SkelScene`` (the worker's ``write_usd`` task)."""
+
+    scene: str
+    output: str
+    task: str = "write_usd"
+
+
 @dataclass
 class Progress:
     stage: str = "starting"
@@ -237,7 +246,7 @@ def _read_stderr(proc: subprocess.Popen, stderr: deque) -> None:
             stderr.append(line.rstrip())
 
 
-def start_subprocess(request: Request, python: str, request_path: Path) -> Job:
+def start_subprocess(request: Request | UsdRequest, python: str, request_path: Path) -> Job:
     request_path.write_text(json.dumps(asdict(request)))
     env = dict(os.environ)
     repo = source_repo()
@@ -314,10 +323,55 @@ def start(request: Request, work_dir: Path, python_preference: str = "") -> Job:
     return start_subprocess(request, python, work_dir / "request.json")
 
 
+def usd_in_process_available() -> bool:
+    """True when this Python can import the USD bindings (``pxr``: usd-core, or the one Blender 4+ ships)."""
+    if os.environ.get(ENV_FORCE_SUBPROCESS) == "1":
+        return False
+    try:
+        from pxr import Usd, UsdSkel  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def write_usd(scene, output: Path, work_dir: Path, python_preference: str = "", timeout: float = 600.0) -> Path:
+    """Write ``scene`` (a ``SkelScene``) to ``output`` with ``sdt_core.usdskel``: here when ``pxr`` imports, else
+    in the core's Python (which has usd-core). Raises RunnerError with the writer's message on failure."""
+    if usd_in_process_available():
+        from sdt_core.errors import SdtError
+        from sdt_core.usdskel.writer import write_usd as write
+
+        try:
+            return Path(write(scene, output))
+        except SdtError as exc:
+            raise RunnerError(str(exc)) from exc
+    python = find_core_python(python_preference)
+    scene_path = work_dir / "scene.npz"
+    scene.save(scene_path)
+    job = start_subprocess(UsdRequest(scene=str(scene_path), output=str(output)), python, work_dir / "usd.json")
+    job.wait(timeout=timeout)
+    if job.error is not None or job.result is None:
+        raise RunnerError(f"USD export failed: {job.error}")
+    return Path(job.result)
+
+
 def lifted_path(take_path: str) -> Path:
     """Where the worker wrote the lifted tracks of a take."""
     return Path(take_path).with_suffix(".lifted.npz")
 
 
-__all__ = ["ENV_PYTHON", "Job", "Progress", "Request", "RunnerError", "find_core_python", "in_process_available",
-           "lifted_path", "python_candidates", "start"]
+__all__ = [
+    "ENV_PYTHON",
+    "Job",
+    "Progress",
+    "Request",
+    "RunnerError",
+    "UsdRequest",
+    "find_core_python",
+    "in_process_available",
+    "lifted_path",
+    "python_candidates",
+    "start",
+    "usd_in_process_available",
+    "write_usd",
+]

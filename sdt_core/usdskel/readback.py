@@ -41,6 +41,7 @@ def read_joint_transforms(path: str | Path, frames: Iterable[float] = ()) -> dic
     """
     pxr = import_pxr()
     usd, usd_skel = pxr.Usd, pxr.UsdSkel
+    frames = list(frames)
     stage = usd.Stage.Open(str(path))
     if stage is None:
         raise SdtError(f"cannot open USD file {path}")
@@ -92,20 +93,33 @@ def read_joint_transforms(path: str | Path, frames: Iterable[float] = ()) -> dic
         "rest_transforms": _blender(skel.GetRestTransformsAttr().Get()),
         "skel_transforms": skel_transforms,
         "local_transforms": local_transforms,
-        "meshes": [_mesh_summary(pxr, cache, prim) for prim in stage.Traverse() if prim.GetTypeName() == "Mesh"],
+        "meshes": [_mesh_summary(pxr, cache, query, prim, frames) for prim in stage.Traverse()
+                   if prim.GetTypeName() == "Mesh"],
         "audio": _audio(pxr, stage),
     }
 
 
-def _mesh_summary(pxr: Any, cache: Any, prim: Any) -> dict[str, Any]:
+def _mesh_summary(pxr: Any, cache: Any, query: Any, prim: Any, frames: Iterable[float]) -> dict[str, Any]:
+    """A mesh's counts and binding, and its points skinned by UsdSkel at each frame (``{frame: (V, 3)}``, in the
+    skeleton's space: the meshes' geomBindTransform is the identity)."""
     mesh = pxr.UsdGeom.Mesh(prim)
     binding = pxr.UsdSkel.BindingAPI(prim)
     skinning = cache.GetSkinningQuery(prim)
     targets = binding.GetSkeletonRel().GetTargets() if binding.GetSkeletonRel() else []
-    return {"path": str(prim.GetPath()), "points": len(mesh.GetPointsAttr().Get() or []),
+    rest = mesh.GetPointsAttr().Get()
+    skinned: dict[float, np.ndarray] = {}
+    if skinning and rest is not None:
+        for frame in frames:
+            time = pxr.Usd.TimeCode(float(frame))
+            points = mesh.GetPointsAttr().Get()
+            if not skinning.ComputeSkinnedPoints(query.ComputeSkinningTransforms(time), points, time):
+                raise SdtError(f"UsdSkel could not skin {prim.GetPath()} at frame {frame}")
+            skinned[frame] = np.array(points, dtype=np.float64)
+    return {"path": str(prim.GetPath()), "name": prim.GetName(), "points": len(rest or []),
             "faces": len(mesh.GetFaceVertexCountsAttr().Get() or []),
             "skeleton": str(targets[0]) if targets else None,
-            "influences_per_point": skinning.GetNumInfluencesPerComponent() if skinning else 0}
+            "influences_per_point": skinning.GetNumInfluencesPerComponent() if skinning else 0,
+            "skinned_points": skinned}
 
 
 def _audio(pxr: Any, stage: Any) -> dict[str, Any] | None:

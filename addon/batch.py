@@ -1,0 +1,358 @@
+"""Headless batch: one take per speech file on a character, with .usd / .blend outputs and a JSON summary.
+
+    blender -b [scene.blend] --python addon/batch.py -- --audio a.wav [--audio b.wav ...] --rig NAME_OR_FILE
+            --out DIR [--map FILE_OR_NAME] [--template SPEC] [--seed N] [--fps 24] [--usd] [--blend] ...
+    python -m addon.batch --audio a.wav --rig default --out DIR [--scene scene.blend] ...   (bpy as a module)
+
+``--rig`` is ``default`` (the bundled character), an object in the scene, or a rig file (.blend, .fbx, .glb,
+.gltf) imported once. Every speech file starts from the same prepared scene (reloaded per file), gets one new action
+through the add-on's own operator (``sdt.generate_gestures``) and, on request, ``OUT/<stem>.usd`` (the SDT UsdSkel
+writer, or Blender's own with ``--usd-writer blender`` on 4.1+) and ``OUT/<stem>.blend``. ``OUT/summary.json``
+lists every file's result. The exit status is 0 when every file worked, 1 when any failed (the reasons on stderr),
+2 for bad arguments or a scene/rig that cannot be prepared. A failed file does not stop the others unless
+``--fail-fast`` is given. The default model is used unless ``--model`` names another.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import bpy
+
+if __package__:
+    _PKG_NAME = __package__
+else:  # run as a script file (blender --python addon/batch.py): import the add-on package by its folder
+    _HERE = Path(__file__).resolve().parent
+    if str(_HERE.parent) not in sys.path:
+        sys.path.insert(0, str(_HERE.parent))
+    _PKG_NAME = _HERE.name
+
+RIG_FILE_SUFFIXES = (".blend", ".fbx", ".glb", ".gltf")
+SUMMARY_NAME = "summary.json"
+
+
+class BatchError(Exception):
+    """The batch cannot start (bad arguments, scene or rig); the message is for the user."""
+
+
+def _module(name: str):
+    return importlib.import_module(f"{_PKG_NAME}.{name}")
+
+
+def script_args(argv: list[str]) -> list[str]:
+    """Arguments after ``--`` (the Blender binary), else after the program name (``python -m``)."""
+    if "--" in argv:
+        return argv[argv.index("--") + 1:]
+    return argv[1:]
+
+
+def parse_args(args: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="sdt-batch", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--audio", action="append", required=True, metavar="FILE",
+                        help="a speech file (wav, flac, ogg, mp3); repeat for several takes")
+    parser.add_argument("--rig", default="default", metavar="NAME_OR_FILE",
+                        help="'default' (the bundled character), an armature object in the scene, or a rig file "
+                             "(.blend, .fbx, .glb, .gltf) (default: default)")
+    parser.add_argument("--armature", default="", metavar="NAME",
+                        help="which armature to use when the rig file holds several")
+    parser.add_argument("--map", default="", metavar="FILE_OR_NAME",
+                        help="a rig-map JSON file or a built-in map name (default: detected from bone names)")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    parser.add_argument("--scene", default="", metavar="FILE.blend",
+                        help="scene to start from (with the Blender binary, the .blend before --python works too)")
+    parser.add_argument("--model", default="", metavar="FILE", help="gesture model (default: the bundled model)")
+    parser.add_argument("--template", default="random", metavar="SPEC",
+                        help="random (a template drawn from --seed), row:I, or blend:I:J:W (default: random)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed of the take (default: 0)")
+    parser.add_argument("--fps", type=float, default=0.0, help="scene frame rate (default: the scene's)")
+    parser.add_argument("--start-frame", type=int, default=1, help="frame where the speech starts (default: 1)")
+    parser.add_argument("--strength", type=float, default=1.0, help="motion strength (default: 1)")
+    parser.add_argument("--smoothing", type=float, default=0.5, help="smoothing 0..1 (default: 0.5)")
+    parser.add_argument("--usd", action="store_true", help="write OUT/<audio stem>.usd")
+    parser.add_argument("--usd-writer", choices=("sdt", "blender"), default="sdt",
+                        help="sdt: our UsdSkel writer (any Blender); blender: Blender's exporter (4.1+)")
+    parser.add_argument("--blend", action="store_true", help="write OUT/<audio stem>.blend")
+    parser.add_argument("--fail-fast", action="store_true", help="stop at the first failed file")
+    parser.add_argument("--python", default="", metavar="PYTHON",
+                        help="the core's Python for a Blender without torch (default: discovered)")
+    return parser.parse_args(args)
+
+
+def _set_template(settings, spec: str, seed: int) -> None:
+    parts = spec.split(":")
+    try:
+        if spec == "random":
+            settings.take_mode, settings.seed = "RANDOM", seed
+        elif parts[0] == "row" and len(parts) == 2:
+            settings.take_mode, settings.template_index = "TEMPLATE", int(parts[1])
+        elif parts[0] == "blend" and len(parts) == 4:
+            settings.take_mode, settings.template_index = "BLEND", int(parts[1])
+            settings.template_b, settings.blend = int(parts[2]), float(parts[3])
+        else:
+            raise ValueError(spec)
+    except (ValueError, TypeError) as exc:
+        raise BatchError(f"--template {spec!r}: use random, row:I or blend:I:J:W") from exc
+
+
+def _set_fps(scene: bpy.types.Scene, fps: float) -> None:
+    if fps <= 0:
+        return
+    whole = round(fps)
+    if abs(whole - fps) < 1e-6:
+        scene.render.fps, scene.render.fps_base = int(whole), 1.0
+    else:  # 23.976, 29.97: Blender stores fps / fps_base
+        up = int(-(-fps // 1))
+        scene.render.fps, scene.render.fps_base = up, up / fps
+
+
+def _allow_numpy_bool() -> None:
+    """Blender 3.x's glTF importer still uses ``np.bool``, removed from numpy 1.24 (machine_facts.md)."""
+    if bpy.app.version >= (4, 0, 0):
+        return
+    import numpy
+
+    if "bool" not in vars(numpy):
+        numpy.bool = bool
+
+
+def _new_objects(before: set) -> list[bpy.types.Object]:
+    return [o for o in bpy.data.objects if o not in before]
+
+
+def _append_blend(path: Path) -> None:
+    with bpy.data.libraries.load(str(path), link=False) as (source, target):
+        target.objects = list(source.objects)
+    collection = bpy.context.scene.collection
+    for obj in target.objects:
+        if obj is not None and obj.name not in collection.objects:
+            collection.objects.link(obj)
+
+
+def _default_rig_file() -> Path:
+    core_path = _module("core_path")
+    root = core_path.ensure_importable()
+    return Path(root) / "rigs" / "default_character.blend"
+
+
+def prepare_rig(rig: str, armature: str = "") -> bpy.types.Object:
+    """The armature to animate: found in the scene, or brought in from the default character or a rig file."""
+    if rig != "default" and rig in bpy.data.objects and Path(rig).suffix.lower() not in RIG_FILE_SUFFIXES:
+        obj = bpy.data.objects[rig]
+        if obj.type != "ARMATURE":
+            raise BatchError(f"--rig {rig!r} is a {obj.type.lower()}, not an armature")
+        return obj
+    path = _default_rig_file() if rig == "default" else Path(rig).expanduser()
+    if not path.is_file():
+        raise BatchError(f"--rig {rig!r}: no object of that name in the scene and no such file"
+                         + (f" ({RIG_FILE_SUFFIXES} are read)" if path.suffix else ""))
+    before = set(bpy.data.objects)
+    suffix = path.suffix.lower()
+    if suffix == ".blend":
+        _append_blend(path)
+    elif suffix == ".fbx":
+        result = bpy.ops.import_scene.fbx(filepath=str(path))
+        if result != {"FINISHED"}:
+            raise BatchError(f"importing {path} returned {result}")
+    elif suffix in (".glb", ".gltf"):
+        _allow_numpy_bool()
+        result = bpy.ops.import_scene.gltf(filepath=str(path))
+        if result != {"FINISHED"}:
+            raise BatchError(f"importing {path} returned {result}")
+    else:
+        raise BatchError(f"--rig {path}: unsupported rig file; use one of {', '.join(RIG_FILE_SUFFIXES)}")
+    armatures = [o for o in _new_objects(before) if o.type == "ARMATURE"]
+    if armature:
+        chosen = [o for o in armatures if o.name == armature]
+        if not chosen:
+            raise BatchError(f"{path} has no armature named {armature!r}; it has: "
+                             + ", ".join(o.name for o in armatures))
+        return chosen[0]
+    if not armatures:
+        raise BatchError(f"{path} holds no armature")
+    if len(armatures) > 1:
+        raise BatchError(f"{path} holds several armatures ({', '.join(o.name for o in armatures)}); "
+                         "pick one with --armature")
+    return armatures[0]
+
+
+def _apply_map(settings, map_arg: str) -> None:
+    if not map_arg:
+        settings.rigmap_mode = "AUTO"
+        return
+    if Path(map_arg).expanduser().is_file():
+        settings.rigmap_mode, settings.rigmap_file = "FILE", str(Path(map_arg).expanduser().resolve())
+        return
+    _module("core_path").ensure_importable()
+    from rigs.rigmap import builtin_maps
+
+    if map_arg not in builtin_maps():
+        raise BatchError(f"--map {map_arg!r}: no such file and no built-in map of that name (built-in: "
+                         + ", ".join(sorted(builtin_maps())) + ")")
+    settings.rigmap_mode, settings.rigmap_builtin = "BUILTIN", map_arg
+
+
+def _ensure_registered() -> None:
+    if not hasattr(bpy.types.Scene, "sdt"):
+        importlib.import_module(_PKG_NAME).register()
+
+
+def _save_blend(path: Path) -> None:
+    """Save a copy of the current file to ``path`` atomically (a temp file beside it, then a rename)."""
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.blend")
+    try:
+        result = bpy.ops.wm.save_as_mainfile(filepath=str(tmp), copy=True)
+        if result != {"FINISHED"}:
+            raise RuntimeError(f"saving {path} returned {result}")
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
+        tmp.with_suffix(".blend1").unlink(missing_ok=True)
+
+
+def _unique_stems(audio: list[str]) -> list[str]:
+    seen: dict[str, int] = {}
+    stems = []
+    for a in audio:
+        stem = Path(a).stem or "take"
+        seen[stem] = seen.get(stem, 0) + 1
+        stems.append(stem if seen[stem] == 1 else f"{stem}_{seen[stem]}")
+    return stems
+
+
+def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: str, out: Path) -> dict:
+    scene = bpy.context.scene
+    settings = scene.sdt
+    settings.audio_source = "FILE"
+    settings.audio_path = str(Path(audio).expanduser().resolve())
+    obj = bpy.data.objects[armature_name]
+    settings.armature = obj
+    try:
+        bpy.ops.sdt.generate_gestures(armature=armature_name)
+    except RuntimeError as exc:  # the operator's ERROR report
+        raise BatchError(str(exc).removeprefix("Error: ").strip()) from exc
+    action = obj.animation_data.action if obj.animation_data else None
+    if action is None:
+        raise BatchError("the generator made no action")
+    start, end = (round(v) for v in action.frame_range)
+    entry: dict = {"action": action.name, "frames": [start, end], "outputs": {}}
+    if args.usd:
+        usd_export = _module("usd_export")
+        target = out / f"{stem}.usd"
+        try:
+            result = usd_export.export_usd(obj, target, writer=args.usd_writer.upper(), frame_range=(start, end),
+                                           python=args.python)
+        except usd_export.UsdExportError as exc:
+            raise BatchError(f"USD export: {exc}") from exc
+        entry["outputs"]["usd"] = result.path
+    if args.blend:
+        target = out / f"{stem}.blend"
+        _save_blend(target)
+        entry["outputs"]["blend"] = str(target)
+    return entry
+
+
+def _write_summary(path: Path, summary: dict) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    tmp.replace(path)
+
+
+def _prepare(args: argparse.Namespace, work: Path) -> tuple[Path, str]:
+    """Open the scene, register the add-on, bring in the rig, set fps and the take; save it as the base file."""
+    if args.scene:
+        scene_file = Path(args.scene).expanduser()
+        if not scene_file.is_file():
+            raise BatchError(f"--scene {scene_file}: no such file")
+        bpy.ops.wm.open_mainfile(filepath=str(scene_file))
+    elif not bpy.data.filepath:
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+    _ensure_registered()
+    obj = prepare_rig(args.rig, args.armature)
+    scene = bpy.context.scene
+    _set_fps(scene, args.fps)
+    settings = scene.sdt
+    _apply_map(settings, args.map)
+    _set_template(settings, args.template, args.seed)
+    if args.model:
+        model = Path(args.model).expanduser()
+        if not model.is_file():
+            raise BatchError(f"--model {model}: no such file")
+        settings.model_path = str(model.resolve())
+    settings.start_frame = args.start_frame
+    settings.strength, settings.smoothing = args.strength, args.smoothing
+    settings.action_name = ""
+    if args.python:
+        os.environ["SDT_PYTHON"] = args.python
+    if args.usd and args.usd_writer == "blender" and not _module("usd_export").blender_exporter_available():
+        raise BatchError(f"--usd-writer blender needs Blender 4.1 or later (this is {bpy.app.version_string})")
+    base = work / "base.blend"
+    result = bpy.ops.wm.save_as_mainfile(filepath=str(base), copy=True)
+    if result != {"FINISHED"}:
+        raise BatchError(f"cannot save the prepared scene: {result}")
+    return base, obj.name
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.out).expanduser().resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix="sdt_batch_"))
+    summary: dict = {"blender": bpy.app.version_string, "rig": args.rig, "map": args.map or "auto",
+                     "model": args.model or "default", "template": args.template, "seed": args.seed,
+                     "takes": [], "ok": 0, "failed": 0}
+    try:
+        try:
+            base, armature = _prepare(args, work)
+        except BatchError as exc:
+            print(f"sdt-batch: {exc}", file=sys.stderr)
+            summary["error"] = str(exc)
+            _write_summary(out / SUMMARY_NAME, summary)
+            return 2
+        scene = bpy.context.scene
+        summary.update(armature=armature, fps=scene.render.fps / scene.render.fps_base)
+        stems = _unique_stems(args.audio)
+        for i, (audio, stem) in enumerate(zip(args.audio, stems, strict=True), start=1):
+            started = time.perf_counter()
+            entry: dict = {"audio": str(Path(audio).expanduser().resolve()), "name": stem}
+            try:
+                if i > 1:
+                    bpy.ops.wm.open_mainfile(filepath=str(base))
+                entry.update(_one_take(args, armature, audio, stem, out))
+                entry["ok"] = True
+                summary["ok"] += 1
+            except BatchError as exc:
+                entry.update(ok=False, error=str(exc))
+                summary["failed"] += 1
+                print(f"sdt-batch: {audio}: {exc}", file=sys.stderr)
+            entry["seconds"] = round(time.perf_counter() - started, 3)
+            summary["takes"].append(entry)
+            state = "ok" if entry["ok"] else "FAILED"
+            print(f"[{i}/{len(args.audio)}] {Path(audio).name}: {state} ({entry['seconds']:.1f} s)", flush=True)
+            _write_summary(out / SUMMARY_NAME, summary)
+            if not entry["ok"] and args.fail_fast:
+                summary["stopped"] = "--fail-fast"
+                skipped = args.audio[i:]
+                summary["skipped"] = [str(Path(a).expanduser().resolve()) for a in skipped]
+                break
+        _write_summary(out / SUMMARY_NAME, summary)
+        print(f"sdt-batch: {summary['ok']} ok, {summary['failed']} failed; summary: {out / SUMMARY_NAME}",
+              flush=True)
+        return 0 if summary["failed"] == 0 and not summary.get("skipped") else 1
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``argv``: the batch's own arguments (default: taken from ``sys.argv``)."""
+    return run(parse_args(script_args(sys.argv) if argv is None else argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

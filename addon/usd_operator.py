@@ -1,0 +1,64 @@
+"""``SDT_OT_export_usd`` (``sdt.export_usd``): the animated character to a USD file (``usd_export.py``)."""
+
+from __future__ import annotations
+
+import bpy
+from bpy_extras.io_utils import ExportHelper
+
+from . import usd_export
+from .preferences import get_preferences
+
+
+def _writer_items(_self, _context):
+    items = [("SDT", "SDT writer", "UsdSkel written with usd-core: skinned meshes, skeleton, animation and the "
+                                   "speech audio; works in every supported Blender")]
+    if usd_export.blender_exporter_available():
+        items.append(("BLENDER", "Blender's exporter", "Blender's own USD exporter (armatures from 4.1 on)"))
+    _ITEMS[:] = items
+    return _ITEMS
+
+
+_ITEMS: list = []
+
+
+class SDT_OT_export_usd(bpy.types.Operator, ExportHelper):
+    """Export the armature, its skinned meshes, its animation and the speech audio to USD"""
+
+    bl_idname = "sdt.export_usd"
+    bl_label = "Export USD"
+    bl_options = {"REGISTER"}  # noqa: RUF012 (writes a file; the scene is unchanged, so no undo step)
+
+    filename_ext = ".usd"
+    filter_glob: bpy.props.StringProperty(default="*.usd;*.usda;*.usdc", options={"HIDDEN"})
+    writer: bpy.props.EnumProperty(name="Writer", items=_writer_items,
+                                   description="Which USD writer to use")
+    armature: bpy.props.StringProperty(
+        name="Armature", default="", options={"HIDDEN", "SKIP_SAVE"},
+        description="Name of the armature object; empty: the panel's armature, then the active object")
+    use_scene_range: bpy.props.BoolProperty(
+        name="Scene frame range", default=False,
+        description="Export the scene's frame range instead of the active action's")
+    include_audio: bpy.props.BoolProperty(
+        name="Audio", default=True,
+        description="Reference the sequencer's sound strip (SDT writer: UsdMedia.SpatialAudio)")
+
+    def _armature(self, context: bpy.types.Context):
+        if self.armature:
+            return bpy.data.objects.get(self.armature)
+        settings = getattr(context.scene, "sdt", None)
+        return (settings.armature if settings is not None else None) or context.view_layer.objects.active
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        obj = self._armature(context)
+        scene = context.scene
+        frame_range = (scene.frame_start, scene.frame_end) if self.use_scene_range else None
+        prefs = get_preferences(context)
+        try:
+            result = usd_export.export_usd(obj, self.filepath, writer=self.writer or "SDT",
+                                           frame_range=frame_range, include_audio=self.include_audio,
+                                           python=prefs.core_python if prefs else "")
+        except usd_export.UsdExportError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"wrote {result.path} (frames {result.frame_start}-{result.frame_end})")
+        return {"FINISHED"}

@@ -1,0 +1,119 @@
+"""The headless batch as a user runs it: ``blender -b --python addon/batch.py -- ...`` (the Blender 3.4 binary) or
+``python -m addon.batch ...`` (the bpy 5.0 module), in a child process, with the default model."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import bpy
+from helpers import FIXTURES, REPO, RIGS, BlenderTestCase
+from test_usd_export import inspect_usd
+
+from addon import compat
+
+SPEECH = [FIXTURES / "speech" / "arctic" / "arctic_a0007.wav", FIXTURES / "speech" / "rhubarb" / "cs_female_o_a.ogg"]
+
+
+def batch_command(args: list[str]) -> list[str]:
+    """This Blender's way of running the batch: the binary with --python, or ``python -m`` for the bpy module."""
+    binary = Path(bpy.app.binary_path or "")
+    if binary.name.startswith("blender") and binary.is_file():
+        return [str(binary), "-b", "--factory-startup", "-noaudio", "--python-exit-code", "1",
+                "--python", str(REPO / "addon" / "batch.py"), "--", *args]
+    return [sys.executable, "-m", "addon.batch", *args]
+
+
+def run_batch(args: list[str], timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run(batch_command(args), capture_output=True, text=True, timeout=timeout, cwd=str(REPO))
+
+
+class BatchTest(BlenderTestCase):
+    def setUp(self) -> None:
+        super().setUp()
+        self.out = Path(tempfile.mkdtemp(prefix="sdt_batch_test_"))
+
+    def summary(self) -> dict:
+        return json.loads((self.out / "summary.json").read_text())
+
+    def test_several_files_one_take_each_and_a_bad_file_does_not_stop_the_others(self):
+        bad = self.out / "not_audio.wav"
+        bad.write_text("this is not a wav file")
+        proc = run_batch(["--audio", str(SPEECH[0]), "--audio", str(bad), "--audio", str(SPEECH[1]),
+                          "--rig", "default", "--out", str(self.out), "--fps", "24", "--template", "row:3",
+                          "--usd", "--blend"])
+        self.assertEqual(proc.returncode, 1, proc.stdout + proc.stderr)
+        self.assertIn("not_audio.wav", proc.stderr)
+        summary = self.summary()
+        self.assertEqual((summary["ok"], summary["failed"]), (2, 1), summary)
+        self.assertEqual(summary["model"], "default")
+        self.assertEqual(summary["fps"], 24.0)
+        takes = {t["name"]: t for t in summary["takes"]}
+        self.assertFalse(takes["not_audio"]["ok"])
+        self.assertIn("audio", takes["not_audio"]["error"].lower())
+        for audio in SPEECH:
+            take = takes[audio.stem]
+            self.assertTrue(take["ok"], take)
+            self.assertIn(audio.stem, take["action"])
+            seconds = {"arctic_a0007": 4.0, "cs_female_o_a": 5.685}[audio.stem]
+            self.assertAlmostEqual(take["frames"][1] - take["frames"][0] + 1, seconds * 24, delta=24)
+            usd = Path(take["outputs"]["usd"])
+            info = inspect_usd(usd, frames=(take["frames"][0], take["frames"][1]))
+            self.assertFalse(info["compliance"]["failed_checks"] or info["compliance"]["errors"], info["compliance"])
+            self.assertEqual(info["fps"], 24.0)
+            self.assertEqual(Path(info["audio"]["resolved"]).resolve(), audio.resolve())
+        # each .blend holds its own take only: one action of the batch and one sound strip, its audio
+        for audio in SPEECH:
+            bpy.ops.wm.open_mainfile(filepath=str(self.out / f"{audio.stem}.blend"))
+            obj = bpy.data.objects["SDT_Character"]
+            self.assertIn(audio.stem, obj.animation_data.action.name)
+            strips = list(compat.sequencer_strips(bpy.context.scene))
+            self.assertEqual([Path(s.sound.filepath).name for s in strips], [audio.name])
+            self.assertEqual(bpy.context.scene.render.fps, 24)
+        self.assertFalse(any(p.name.startswith(".") for p in self.out.iterdir()), list(self.out.iterdir()))
+
+    def test_fail_fast_stops_at_the_first_failure(self):
+        missing = self.out / "missing.wav"
+        proc = run_batch(["--audio", str(missing), "--audio", str(SPEECH[0]), "--rig", "default",
+                          "--out", str(self.out), "--fail-fast"])
+        self.assertEqual(proc.returncode, 1, proc.stdout + proc.stderr)
+        summary = self.summary()
+        self.assertEqual(len(summary["takes"]), 1)
+        self.assertEqual(summary["skipped"], [str(SPEECH[0].resolve())])
+        self.assertIn("missing.wav", proc.stderr)
+
+    def test_a_bad_rig_is_a_clear_error_with_exit_code_2(self):
+        proc = run_batch(["--audio", str(SPEECH[0]), "--rig", "NoSuchRig", "--out", str(self.out)])
+        self.assertEqual(proc.returncode, 2, proc.stdout + proc.stderr)
+        self.assertIn("NoSuchRig", proc.stderr)
+        self.assertIn("NoSuchRig", self.summary()["error"])
+        proc = run_batch(["--audio", str(SPEECH[0]), "--template", "sideways", "--out", str(self.out)])
+        self.assertEqual(proc.returncode, 2, proc.stdout + proc.stderr)
+        self.assertIn("--template", proc.stderr)
+
+    def test_a_users_rig_file_with_a_scene(self):
+        """An FBX character brought into a scene file of the user's, mapped automatically, exported to USD."""
+        scene_file = self.out / "user_scene.blend"
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        bpy.ops.mesh.primitive_plane_add(size=4.0)
+        bpy.context.active_object.name = "Floor"
+        bpy.ops.wm.save_as_mainfile(filepath=str(scene_file))
+        original = hashlib.sha256(scene_file.read_bytes()).hexdigest()
+        fbx = RIGS / "genea_geneva" / "GenevaModel_v2_Tpose_Final.fbx"
+        proc = run_batch(["--scene", str(scene_file), "--audio", str(SPEECH[0]), "--rig", str(fbx),
+                          "--out", str(self.out), "--usd", "--blend", "--seed", "4"])
+        self.assertEqual(proc.returncode, 0, proc.stdout + proc.stderr)
+        take = self.summary()["takes"][0]
+        self.assertTrue(take["ok"], take)
+        self.assertIn("seed 4", take["action"])
+        info = inspect_usd(Path(take["outputs"]["usd"]), frames=(take["frames"][0],))
+        self.assertFalse(info["compliance"]["failed_checks"] or info["compliance"]["errors"], info["compliance"])
+        bpy.ops.wm.open_mainfile(filepath=take["outputs"]["blend"])
+        self.assertIn("Floor", bpy.data.objects)
+        self.assertTrue(any(o.type == "ARMATURE" for o in bpy.data.objects))
+        # the user's scene file itself is untouched
+        self.assertEqual(hashlib.sha256(scene_file.read_bytes()).hexdigest(), original)
