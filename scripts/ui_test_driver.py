@@ -29,6 +29,7 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import shutil
 import signal
 import sys
 import tempfile
@@ -439,6 +440,7 @@ def _finish_and_quit() -> None:
     if RESULT is not None:
         RESULT.write_text(json.dumps({"passed": passed, "failed": failed, "summary": summary, "checks": results,
                                       "numbers": numbers}, indent=1))
+    shutil.rmtree(TMP, ignore_errors=True)
     bpy.ops.wm.quit_blender()
 
 

@@ -31,7 +31,8 @@ echo "[ui-tests] $("$blender" --version 2>/dev/null | head -n 1) in a window und
 status=0
 # --enable-event-simulate: the driver presses Esc with Window.event_simulate (real input is then ignored).
 # Outer timeout: the driver quits Blender itself (its watchdog at 240 s); this catches a hang before that.
-timeout -k 10 300 xvfb-run -a -s "-screen 0 1600x900x24" \
+# TMPDIR: Blender's temporary files (quit.blend), the driver's clip and the operator's work folders go to $work.
+TMPDIR="$work" timeout -k 10 300 xvfb-run -a -s "-screen 0 1600x900x24" \
     "$blender" --factory-startup --enable-event-simulate -noaudio -p 0 0 1600 900 \
     --python scripts/ui_test_driver.py -- "$result" || status=$?
 if [ ! -s "$result" ]; then
