@@ -79,6 +79,8 @@ def parse_args(args: list[str]) -> argparse.Namespace:
     parser.add_argument("--usd", action="store_true", help="write OUT/<audio stem>.usd")
     parser.add_argument("--usd-writer", choices=("sdt", "blender"), default="sdt",
                         help="sdt: our UsdSkel writer (any Blender); blender: Blender's exporter (4.1+)")
+    parser.add_argument("--copy-audio", action="store_true",
+                        help="copy each speech file into OUT and reference the copy from the .usd (self-contained)")
     parser.add_argument("--blend", action="store_true", help="write OUT/<audio stem>.blend")
     parser.add_argument("--fail-fast", action="store_true", help="stop at the first failed file")
     parser.add_argument("--python", default="", metavar="PYTHON",
@@ -248,7 +250,7 @@ def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: st
         target = out / f"{stem}.usd"
         try:
             result = usd_export.export_usd(obj, target, writer=args.usd_writer.upper(), frame_range=(start, end),
-                                           python=args.python)
+                                           copy_audio=args.copy_audio, python=args.python)
         except usd_export.UsdExportError as exc:
             raise BatchError(f"USD export: {exc}") from exc
         entry["outputs"]["usd"] = result.path

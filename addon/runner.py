@@ -103,11 +103,24 @@ def python_candidates(preference: str = "") -> list[tuple[str, str]]:
     return found
 
 
+_VERIFIED: dict[tuple, str] = {}  # candidate list -> the Python that passed the import check (it takes ~1.5 s)
+
+
 def find_core_python(preference: str = "") -> str:
-    """The first candidate that can ``import sdt_core, torch``; an explicit preference or $SDT_PYTHON must work."""
+    """The first candidate that can ``import sdt_core, torch``; an explicit preference or $SDT_PYTHON must work.
+
+    The answer is remembered for the same candidate list while that Python still exists, so that pressing
+    "Generate" again does not freeze Blender for the import check.
+    """
+    candidates = python_candidates(preference)
+    key = tuple(candidates)
+    known = _VERIFIED.get(key)
+    if known is not None and Path(known).is_file():
+        return known
     tried = []
-    for origin, python in python_candidates(preference):
+    for origin, python in candidates:
         if _can_import_core(python):
+            _VERIFIED[key] = python
             return python
         tried.append(f"{python} ({origin})")
         if origin in ("preferences", f"${ENV_PYTHON}"):

@@ -10,6 +10,7 @@ never touches an existing one.
 
 from __future__ import annotations
 
+import filecmp
 import os
 import shutil
 import tempfile
@@ -61,6 +62,26 @@ def _check_target(path: Path) -> None:
         raise UsdExportError(f"{path} is a folder")
 
 
+def bundle_audio(audio: str, folder: Path) -> str:
+    """Copy ``audio`` into ``folder`` (atomically; an existing different file of that name is never replaced) so
+    the USD file and its sound travel together; returns the copy's path."""
+    source = Path(audio).resolve()
+    target = folder / source.name
+    n = 1
+    while target.exists():
+        if target.resolve() == source or filecmp.cmp(source, target, shallow=False):
+            return str(target)
+        target = folder / f"{source.stem}_{n}{source.suffix}"
+        n += 1
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    try:
+        shutil.copyfile(source, tmp)
+        tmp.replace(target)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return str(target)
+
+
 def _blender_export(obj: bpy.types.Object, path: Path, frame_start: int, frame_end: int) -> None:
     """Blender's exporter over the range, selected objects only (the armature and its meshes); state restored."""
     scene = bpy.context.scene
@@ -90,10 +111,11 @@ def _blender_export(obj: bpy.types.Object, path: Path, frame_start: int, frame_e
 
 def export_usd(obj: bpy.types.Object, filepath: str | Path, *, writer: str = "SDT",
                frame_range: tuple[int, int] | None = None, audio: tuple[str, int] | None = None,
-               include_audio: bool = True, python: str = "") -> ExportResult:
+               include_audio: bool = True, copy_audio: bool = False, python: str = "") -> ExportResult:
     """Export the armature ``obj`` (its skinned meshes and animation over ``frame_range``) to ``filepath``.
 
-    ``audio`` is (file, start frame); by default the sequencer's sound strip over the range is referenced.
+    ``audio`` is (file, start frame); by default the sequencer's sound strip over the range is referenced (by a
+    path relative to the USD file), or, with ``copy_audio``, a copy of it beside the USD file.
     """
     if obj is None or obj.type != "ARMATURE":
         raise UsdExportError("select the character's armature to export")
@@ -111,6 +133,8 @@ def export_usd(obj: bpy.types.Object, filepath: str | Path, *, writer: str = "SD
         audio = None
     if audio is not None and not Path(audio[0]).is_file():
         raise UsdExportError(f"the audio file {audio[0]} does not exist")
+    if audio is not None and copy_audio and writer == "SDT":
+        audio = (bundle_audio(audio[0], path.parent), audio[1])
     if writer == "BLENDER":
         if not blender_exporter_available():
             raise UsdExportError(f"Blender {bpy.app.version_string} cannot export armatures to USD (4.1+ can); "

@@ -12,7 +12,10 @@ opens ``rigs/default_character.blend``, registers the add-on, sets the scene to 
   Python and torch start-up included, or in-process in a thread: the table says which);
 * **bake**: ``bridge.apply_lifted`` (empties, IK, pole calibration, ``nla.bake``, clean-up);
 * **operator**: the whole ``bpy.ops.sdt.generate_gestures()`` call (settings, rig measuring, core, loading the
-  lifted tracks, bake, sound strip).
+  lifted tracks, bake, sound strip);
+* **USD**: ``usd_export.export_usd`` of the baked take with the SDT writer (a .usdc with the skinned mesh and the
+  audio), split into **extract** (``skel_extract.extract_scene``: the evaluated pose on every frame) and **write**
+  (``sdt_core.usdskel`` in-process when ``pxr`` imports, else in the core's Python, start-up included).
 
 The tiled WAV is written with the standard library only (``wave``), because Blender 3.4's Python has numpy but no
 soundfile, and ``wave`` cannot read the float source: the source's RIFF chunks are parsed here and its samples read
@@ -40,7 +43,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import addon  # noqa: E402  (after the path: the add-on package lives in the repository)
-from addon import bridge, operators, runner  # noqa: E402
+from addon import bridge, operators, runner, skel_extract, usd_export  # noqa: E402
 
 SOURCE = REPO / "sdt_core" / "data" / "demo_speech.wav"
 CHARACTER = REPO / "rigs" / "default_character.blend"
@@ -156,7 +159,31 @@ def setup(audio: Path) -> bpy.types.Object:
     return obj
 
 
-def run_once(audio: Path) -> dict:
+def time_usd(obj: bpy.types.Object, path: Path) -> dict:
+    """Export the take with the SDT writer; the extraction timed on its own."""
+    extract = skel_extract.extract_scene
+    marks = {}
+
+    def timed_extract(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return extract(*args, **kwargs)
+        finally:
+            marks["extract"] = time.perf_counter() - t0
+
+    skel_extract.extract_scene = timed_extract
+    try:
+        t0 = time.perf_counter()
+        usd_export.export_usd(obj, path, writer="SDT")
+        total = time.perf_counter() - t0
+    finally:
+        skel_extract.extract_scene = extract
+    mode = "in-process" if runner.usd_in_process_available() else "worker"
+    return {"usd": total, "extract": marks["extract"], "write": total - marks["extract"], "usd_mode": mode,
+            "usd_mb": path.stat().st_size / 1e6}
+
+
+def run_once(audio: Path, work: Path) -> dict:
     obj = setup(audio)
     with Timer() as timer:
         t0 = time.perf_counter()
@@ -166,7 +193,7 @@ def run_once(audio: Path) -> dict:
         raise SystemExit(f"Generate from audio did not finish: {result}")
     action = obj.animation_data.action
     return {"mode": timer.mode, "frames": timer.frames, "core": timer.core, "bake": timer.marks["bake"],
-            "operator": total, "action": action.name}
+            "operator": total, "action": action.name, **time_usd(obj, work / "bench.usdc")}
 
 
 def _args(argv: list[str]) -> argparse.Namespace:
@@ -182,7 +209,7 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="sdt_bench_"))
     try:
         audio = tiled_wav(SOURCE, args.seconds, work / f"speech_{args.seconds:g}s.wav")
-        runs = [run_once(audio) for _ in range(args.repeat)]
+        runs = [run_once(audio, work) for _ in range(args.repeat)]
     finally:
         shutil.rmtree(work, ignore_errors=True)
     kind = "bpy module" if not Path(bpy.app.binary_path or "").name.startswith("blender") else "binary"
@@ -196,6 +223,12 @@ def main() -> None:
         both = r["core"] + r["bake"]
         print(f"| {i} | {r['frames']} | {r['mode']} | {r['core']:.2f} s | {r['bake']:.2f} s | {both:.2f} s"
               f"{' (goal met)' if both < GOAL_S else ' (over the 10 s goal)'} | {r['operator']:.2f} s |")
+    print()
+    print("| run | USD writer mode | extract (evaluated pose, mesh) | write | USD export | .usdc size |")
+    print("|---|---|---|---|---|---|")
+    for i, r in enumerate(runs, 1):
+        print(f"| {i} | {r['usd_mode']} | {r['extract']:.2f} s | {r['write']:.2f} s | {r['usd']:.2f} s "
+              f"| {r['usd_mb']:.1f} MB |")
 
 
 if __name__ == "__main__":

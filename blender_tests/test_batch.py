@@ -45,7 +45,7 @@ class BatchTest(BlenderTestCase):
         bad.write_text("this is not a wav file")
         proc = run_batch(["--audio", str(SPEECH[0]), "--audio", str(bad), "--audio", str(SPEECH[1]),
                           "--rig", "default", "--out", str(self.out), "--fps", "24", "--template", "row:3",
-                          "--usd", "--blend"])
+                          "--usd", "--blend", "--copy-audio"])
         self.assertEqual(proc.returncode, 1, proc.stdout + proc.stderr)
         self.assertIn("not_audio.wav", proc.stderr)
         summary = self.summary()
@@ -65,7 +65,9 @@ class BatchTest(BlenderTestCase):
             info = inspect_usd(usd, frames=(take["frames"][0], take["frames"][1]))
             self.assertFalse(info["compliance"]["failed_checks"] or info["compliance"]["errors"], info["compliance"])
             self.assertEqual(info["fps"], 24.0)
-            self.assertEqual(Path(info["audio"]["resolved"]).resolve(), audio.resolve())
+            copied = Path(info["audio"]["resolved"])  # --copy-audio: the sound travels with the .usd
+            self.assertEqual(copied.parent, self.out)
+            self.assertEqual(copied.read_bytes(), audio.read_bytes())
         # each .blend holds its own take only: one action of the batch and one sound strip, its audio
         for audio in SPEECH:
             bpy.ops.wm.open_mainfile(filepath=str(self.out / f"{audio.stem}.blend"))
@@ -112,6 +114,8 @@ class BatchTest(BlenderTestCase):
         self.assertIn("seed 4", take["action"])
         info = inspect_usd(Path(take["outputs"]["usd"]), frames=(take["frames"][0],))
         self.assertFalse(info["compliance"]["failed_checks"] or info["compliance"]["errors"], info["compliance"])
+        self.assertEqual(Path(info["audio"]["resolved"]), SPEECH[0].resolve())  # referenced where it is
+        self.assertTrue(info["audio"]["file_path"].startswith(".."))  # by a relative path
         bpy.ops.wm.open_mainfile(filepath=take["outputs"]["blend"])
         self.assertIn("Floor", bpy.data.objects)
         self.assertTrue(any(o.type == "ARMATURE" for o in bpy.data.objects))

@@ -3,8 +3,9 @@
     .venv/bin/python scripts/demo_blender.py OUT_DIR        (bpy 5.0 as a module; the core runs in-process)
 
 Opens rigs/default_character.blend, registers the add-on, runs "Generate from audio" with the default model on
-the bundled speech, and writes OUT_DIR/demo.blend and OUT_DIR/demo.usd (Blender's own USD exporter, with the
-armature and its animation). Prints a JSON summary.
+the bundled speech, and writes OUT_DIR/demo.blend and OUT_DIR/demo.usd (the add-on's UsdSkel writer: the skinned
+character, its skeleton and animation, and the speech, copied beside it, as a SpatialAudio prim;
+docs/usd_export.md). Prints a JSON summary.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import addon  # noqa: E402  (after the path: the add-on package lives in the repository)
+from addon import usd_export  # noqa: E402
 from sdt_core.paths import DEFAULT_MODEL, DEMO_SPEECH  # noqa: E402
 
 
@@ -42,7 +44,7 @@ def main(out: Path) -> dict:
     blend = out / "demo.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
     usd = out / "demo.usd"
-    bpy.ops.wm.usd_export(filepath=str(usd), export_animation=True, export_armatures=True)
+    usd_export.export_usd(armature, usd, writer="SDT", copy_audio=True)
     summary = {"blend": str(blend), "usd": str(usd), "action": action.name,
                "frames": [scene.frame_start, scene.frame_end], "fps": scene.render.fps}
     print(json.dumps(summary, indent=2))

@@ -1,0 +1,45 @@
+"""The core Python's discovery is remembered: a second "Generate" does not re-run the 1.5 s import check."""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+from helpers import BlenderTestCase
+
+from addon import runner
+
+
+class DiscoveryCacheTest(BlenderTestCase):
+    def setUp(self) -> None:
+        super().setUp()
+        self._saved = (dict(runner._VERIFIED), runner._can_import_core)
+        runner._VERIFIED.clear()
+        self.addCleanup(self._restore)
+
+    def _restore(self) -> None:
+        verified, check = self._saved
+        runner._VERIFIED.clear()
+        runner._VERIFIED.update(verified)
+        runner._can_import_core = check
+
+    def test_a_verified_python_is_not_checked_again_while_it_exists(self):
+        tmp = Path(tempfile.mkdtemp(prefix="sdt_discovery_"))
+        self.addCleanup(shutil.rmtree, tmp, True)
+        python = tmp / "python"
+        python.write_text("#!/bin/sh\n")
+        checks: list[str] = []
+
+        def check(path: str) -> bool:
+            checks.append(path)
+            return path == str(python) and Path(path).is_file()
+
+        runner._can_import_core = check
+        self.assertEqual(runner.find_core_python(str(python)), str(python))
+        self.assertEqual(runner.find_core_python(str(python)), str(python))
+        self.assertEqual(checks, [str(python)])  # the second call used the remembered answer
+        python.unlink()  # gone: checked again, and an unusable preference is still a clear error
+        with self.assertRaisesRegex(runner.RunnerError, "preferences"):
+            runner.find_core_python(str(python))
+        self.assertEqual(checks, [str(python), str(python)])
