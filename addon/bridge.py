@@ -36,6 +36,9 @@ PRE_BEND = math.radians(10.0)  # initial elbow flex (local X) the IK solve start
 # A closure of 1 turns the upper lid this far about its local X. The default character's open lid edge sits 37°
 # above the eye's front and a shut one about 35° below it (docs/rigs.md), about what a human upper lid travels.
 EYELID_CLOSE = math.radians(70.0)
+# Generated Rigify arms blend IK and FK by this pose-bone property (1 = FK, checked in Blender 3.4 and 5.0); the
+# bake poses the FK controls, so the new action keys it to 1 and the static value is put back afterwards.
+IK_FK_SWITCH = ("upper_arm_parent.{side}", "IK_FK", 1.0)
 BROW_LIFT = 0.026  # of the shoulder width, along the brow's local Y at a raise of 1: 9 mm on the default character
 
 
@@ -116,6 +119,7 @@ class _State:
     empties: list = field(default_factory=list)
     actions: list = field(default_factory=list)
     constraints: list = field(default_factory=list)  # (pose bone name, constraint name)
+    props: dict = field(default_factory=dict)  # (pose bone name, property) -> value before the bake
 
 
 def _key_curves(action: bpy.types.Action, data_path: str, frames: np.ndarray, values: np.ndarray,
@@ -163,34 +167,51 @@ def _x_rotations(angles: np.ndarray) -> list[Quaternion]:
     return [Quaternion((1.0, 0.0, 0.0), float(a)) for a in angles]
 
 
+def _axis(rigmap, role: str) -> tuple[int, float]:
+    """The map's local axis (index, sign) for a role (rig-map ``axes``; local X without a map that sets one)."""
+    if hasattr(rigmap, "axis"):
+        return rigmap.axis(role)
+    return (1, 1.0) if role.startswith("brow") else (0, 1.0)
+
+
+def _role_rotations(rigmap, role: str, angles: np.ndarray) -> list[Quaternion]:
+    """Rotations by ``angles`` about the role's local axis from the rig map (default +X)."""
+    index, sign = _axis(rigmap, role)
+    axis = [0.0, 0.0, 0.0]
+    axis[index] = sign
+    return [Quaternion(axis, float(a)) for a in angles]
+
+
 def _quats(values: np.ndarray) -> list[Quaternion]:
     return [Quaternion(tuple(q)) for q in np.asarray(values, float)]
 
 
 def _rest_chain(obj: bpy.types.Object, rigmap) -> dict[str, RestBone]:
-    """The upper-body chain roles the rig has (posing.ORDER), with rest heads, rotations and chain parents.
+    """The upper-body chain roles the rig has (posing.ORDER): rest heads, rest rotations and chain parents.
 
-    A role's chain parent is the nearest mapped bone above it among these roles; bones in between are not driven
-    and stay at rest. The upper arms are included for their heads only (the IK poses them).
+    Heads come from the mapped bones (the skeleton's geometry); rotations and parents from the controls that get
+    keyed (the same bones, except on generated Rigify), since a local rotation refers to the keyed bone's own rest
+    frame and parent. A role's chain parent is the nearest control above it among these roles; bones in between
+    are not driven and stay at rest. The upper arms are included for their heads only (the IK poses them).
     """
     bones = obj.data.bones
     present = {}
     for role in ORDER:
         name, control = _bone(rigmap, role), _control(rigmap, role)
-        if name and name in bones and (role.startswith("upper_arm") or (control and control in obj.pose.bones)):
-            present[role] = name
-    by_bone = {name: role for role, name in present.items()}
+        if name and name in bones and control and control in bones:
+            present[role] = (name, control)
+    by_control = {control: role for role, (_, control) in present.items()}
     rest = {}
-    for role, name in present.items():
-        parent = bones[name].parent
-        while parent is not None and parent.name not in by_bone:
+    for role, (name, control) in present.items():
+        parent = bones[control].parent
+        while parent is not None and parent.name not in by_control:
             parent = parent.parent
-        parent_role = by_bone[parent.name] if parent is not None else None
+        parent_role = by_control[parent.name] if parent is not None else None
         if parent_role is not None and ORDER.index(parent_role) >= ORDER.index(role):
-            raise BridgeError(f"bone {name!r} ({role}) hangs below {parent.name!r} ({parent_role}); the upper-body "
-                              f"chain must run {' -> '.join(ORDER[:4])} with the clavicles under the trunk")
+            raise BridgeError(f"bone {control!r} ({role}) hangs below {parent.name!r} ({parent_role}); the "
+                              f"upper-body chain must run {' -> '.join(ORDER[:4])} with the clavicles under the trunk")
         rest[role] = RestBone(np.array(bones[name].head_local, float),
-                              np.array(bones[name].matrix_local.to_quaternion(), float), parent_role)
+                              np.array(bones[control].matrix_local.to_quaternion(), float), parent_role)
     return rest
 
 
@@ -211,24 +232,26 @@ def _direct_rotations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict
         log.debug("upper-arm heads off the lifted shoulders: max %.4f", float(pose.shoulder_residual.max()))
     jaw = _control(rigmap, "jaw")
     if jaw and jaw in obj.pose.bones:
-        out[jaw] = _x_rotations(np.asarray(lifted.jaw, float))
+        out[jaw] = _role_rotations(rigmap, "jaw", np.asarray(lifted.jaw, float))
     curls = np.asarray(lifted.finger_curl, float)
     for s, side in enumerate(SIDES):
         for f, finger in enumerate(FINGERS):
             for j, joint in enumerate(JOINTS):
-                name = _control(rigmap, f"{finger}.{joint}.{side}")
+                role = f"{finger}.{joint}.{side}"
+                name = _control(rigmap, role)
                 if name and name in obj.pose.bones:
-                    out[name] = _x_rotations(curls[:, s, f, j])
+                    out[name] = _role_rotations(rigmap, role, curls[:, s, f, j])
     if lifted.eyelids is not None:
         for s, side in enumerate(SIDES):
             name = _control(rigmap, f"eyelid_upper.{side}")
             if name and name in obj.pose.bones:
-                out[name] = _x_rotations(EYELID_CLOSE * np.asarray(lifted.eyelids, float)[:, s])
+                out[name] = _role_rotations(rigmap, f"eyelid_upper.{side}",
+                                            EYELID_CLOSE * np.asarray(lifted.eyelids, float)[:, s])
     return out
 
 
 def _direct_locations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict[str, np.ndarray]:
-    """Pose-bone name -> ``(F, 3)`` local location: the brows slide along their local Y as they raise."""
+    """Pose-bone name -> ``(F, 3)`` local location: the brows slide along their local axis (Y) as they raise."""
     out: dict[str, np.ndarray] = {}
     if lifted.brows is None:
         return out
@@ -236,8 +259,9 @@ def _direct_locations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict
     for s, side in enumerate(SIDES):
         name = _control(rigmap, f"brow.{side}")
         if name and name in obj.pose.bones:
+            index, sign = _axis(rigmap, f"brow.{side}")
             loc = np.zeros((lifted.num_frames, 3))
-            loc[:, 1] = lift * np.asarray(lifted.brows, float)[:, s]
+            loc[:, index] = sign * lift * np.asarray(lifted.brows, float)[:, s]
             out[name] = loc
     return out
 
@@ -326,6 +350,17 @@ def _bake(obj: bpy.types.Object, bones: list[str], frame_start: int, frame_end: 
     return action
 
 
+def _switches(obj: bpy.types.Object) -> list[tuple[str, str, float]]:
+    """The rig's IK/FK switches that must be FK for the bake to drive it: (pose bone, property, value)."""
+    bone, prop, value = IK_FK_SWITCH
+    out = []
+    for side in SIDES:
+        pbone = obj.pose.bones.get(bone.format(side=side))
+        if pbone is not None and prop in pbone:
+            out.append((pbone.name, prop, value))
+    return out
+
+
 def _capture(obj: bpy.types.Object) -> _State:
     scene = bpy.context.scene
     view_layer = bpy.context.view_layer
@@ -341,6 +376,8 @@ def _restore(obj: bpy.types.Object, state: _State, action: bpy.types.Action | No
     view_layer = bpy.context.view_layer
     if obj.mode != "OBJECT":
         bpy.ops.object.mode_set(mode="OBJECT")
+    for (bone, prop), value in state.props.items():
+        obj.pose.bones[bone][prop] = value
     for name, selected in state.bone_selection.items():
         if name in obj.pose.bones:
             compat.select_bone(obj, name, selected)
@@ -403,6 +440,10 @@ def apply_lifted(armature_obj: bpy.types.Object, rigmap, lifted: LiftedTake, *, 
         if state.action is not None:
             state.action.use_fake_user = True  # never lose the user's animation
         driven: list[str] = []
+        switches = _switches(obj)
+        for bone, prop, value in switches:
+            state.props[(bone, prop)] = obj.pose.bones[bone][prop]
+            obj.pose.bones[bone][prop] = value
         for s, side in enumerate(SIDES):
             forearm = _control(rigmap, f"forearm.{side}")
             target = _new_empty(state, f"wrist.{side}", obj, collection)
@@ -442,6 +483,8 @@ def apply_lifted(armature_obj: bpy.types.Object, rigmap, lifted: LiftedTake, *, 
         if baked is None or baked is temp or baked is state.action:
             raise BridgeError("the bake did not make a new action")
         state.actions.append(baked)  # removed on failure until it is handed over below
+        for bone, prop, value in switches:
+            _key_curves(baked, f'pose.bones["{bone}"]["{prop}"]', frames, np.full((n, 1), value), bone)
         baked.name = unique_action_name(action_name)
         _cleanup_constraints_and_empties(obj, state)
         state.actions.remove(baked)

@@ -22,33 +22,33 @@ CHARACTER = REPO / "rigs" / "default_character.blend"
 N = 24
 
 
-def _wave(amp_deg, freq=1.0, phase=0.0) -> np.ndarray:
-    t = np.linspace(0.0, 1.0, N)
+def _wave(amp_deg, freq=1.0, phase=0.0, n: int = N) -> np.ndarray:
+    t = np.linspace(0.0, 1.0, n)
     return np.deg2rad(amp_deg) * np.sin(2 * np.pi * freq * t + phase)
 
 
-def _made_up_take(obj, rigmap):
+def _made_up_take(obj, rigmap, n: int = N):
     """A take whose trunk leans, head turns, shoulders shrug on top of the lean, eyes blink and brows raise."""
     from sdt_core.lifting import LiftedTake
     from sdt_core.lifting.posing import pose_upper_body
     from sdt_core.lifting.rotations import euler_to_quaternion
 
     rig = bridge.measure_rig(obj, rigmap)
-    torso = np.stack([_wave(8.0), _wave(6.0, phase=1.0), _wave(4.0, phase=2.0)], axis=-1)
-    head = np.stack([_wave(15.0, phase=0.5), _wave(-8.0), _wave(5.0, phase=1.5)], axis=-1)
+    torso = np.stack([_wave(8.0, n=n), _wave(6.0, phase=1.0, n=n), _wave(4.0, phase=2.0, n=n)], axis=-1)
+    head = np.stack([_wave(15.0, phase=0.5, n=n), _wave(-8.0, n=n), _wave(5.0, phase=1.5, n=n)], axis=-1)
     torso_q, head_q = euler_to_quaternion(torso), euler_to_quaternion(head)
     carried = pose_upper_body(bridge._rest_chain(obj, rigmap), head_q, torso_q, None).heads
     shoulder = np.stack([carried["upper_arm.R"], carried["upper_arm.L"]], axis=1)
-    shoulder[:, :, 2] += 0.015 * np.sin(np.linspace(0.0, 4.0, N))[:, None] * np.array([1.0, -1.0])  # a shrug
+    shoulder[:, :, 2] += 0.015 * np.sin(np.linspace(0.0, 4.0, n))[:, None] * np.array([1.0, -1.0])  # a shrug
     bend = np.array([0.0, -0.6, -0.8])  # upper arm down and forward, forearm forward: reachable, bent elbows
     elbow = shoulder + rig.upper_arms[0] * bend
     wrist = elbow + rig.forearms[0] * np.array([0.0, -1.0, 0.0])
     pole = elbow + np.array([0.0, 0.3, 0.0])
-    blink = np.clip(np.sin(np.linspace(0.0, 3.0, N)), 0.0, 1.0)
+    blink = np.clip(np.sin(np.linspace(0.0, 3.0, n)), 0.0, 1.0)
     return LiftedTake(fps=24.0, rig=rig, shoulder=shoulder, elbow=elbow, wrist=wrist, elbow_pole=pole,
-                      head_rotation=head, head_quaternion=head_q, jaw=np.zeros(N),
-                      finger_curl=np.zeros((N, 2, 5, 3)), eyelids=np.stack([blink, 0.5 * blink], axis=-1),
-                      brows=np.stack([1.0 - blink, blink], axis=-1), arm_depth_sign=np.ones((N, 2, 2), np.int8),
+                      head_rotation=head, head_quaternion=head_q, jaw=np.zeros(n),
+                      finger_curl=np.zeros((n, 2, 5, 3)), eyelids=np.stack([blink, 0.5 * blink], axis=-1),
+                      brows=np.stack([1.0 - blink, blink], axis=-1), arm_depth_sign=np.ones((n, 2, 2), np.int8),
                       torso_rotation=torso, torso_quaternion=torso_q)
 
 

@@ -18,13 +18,15 @@ from types import MappingProxyType
 from typing import Any, Final
 
 from .names import guess_roles, match_key, strip_prefix
-from .roles import ROLE_SET, ROLES, missing_required
+from .roles import AXES, AXIS_DEFAULTS, AXIS_GROUPS, ROLE_SET, ROLES, SIDES, axis_group, missing_required, side_of
 
 FORMAT: Final = "sdt-rigmap"
 VERSION: Final = 1
 MAPS_DIR: Final = Path(__file__).resolve().parent / "maps"
 MAX_BONE_NAME: Final = 63  # bytes: Blender truncates longer bone names (MAXBONENAME - 1)
-_KEYS: Final = frozenset({"format", "version", "name", "description", "notes", "bones", "controls"})
+_KEYS: Final = frozenset({"format", "version", "name", "description", "notes", "bones", "controls", "axes"})
+_AXIS_KEYS: Final = tuple(f"{group}{suffix}" for group in AXIS_GROUPS for suffix in ("", *(f".{s}" for s in SIDES)))
+_AXIS_KEYS += tuple(role for role in ROLES if axis_group(role) and not role.startswith("eyelid_lower"))
 _REQUIRED_KEYS: Final = ("format", "version", "name", "bones")
 
 # Detection weights per resolved role: the map names the bone exactly, the map matches once prefixes and case are
@@ -49,10 +51,15 @@ class RigMap:
     controls: Mapping[str, str] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     source: str = "<data>"
+    axes: Mapping[str, str] = field(default_factory=dict)
 
     def control(self, role: str) -> str | None:
         """The bone to pose for a role: its control when the map names one, else the mapped bone (None if unmapped)."""
         return self.controls.get(role, self.bones.get(role))
+
+    def axis(self, role: str) -> tuple[int, float]:
+        """``(axis index 0/1/2 for X/Y/Z, sign ±1.0)`` a role rotates (or slides) about when driven positively."""
+        return role_axis(self.axes, role)
 
     def to_json(self) -> dict[str, Any]:
         """The map as the JSON object ``load_map`` reads back."""
@@ -63,7 +70,20 @@ class RigMap:
         data["bones"] = dict(self.bones)
         if self.controls:
             data["controls"] = dict(self.controls)
+        if self.axes:
+            data["axes"] = dict(self.axes)
         return data
+
+
+def role_axis(axes: Mapping[str, str], role: str) -> tuple[int, float]:
+    """The local axis of ``role`` in an ``axes`` table: the side's key, else the group's, else the default."""
+    group = axis_group(role)
+    if group is None:
+        raise KeyError(f"role {role!r} has no rotation axis group; groups: {', '.join(AXIS_GROUPS)}")
+    side = side_of(role)
+    text = axes.get(role) or (axes.get(f"{group}.{side}") if side else None)
+    text = text or axes.get(group) or AXIS_DEFAULTS[group]
+    return "XYZ".index(text[-1]), -1.0 if text.startswith("-") else 1.0
 
 
 def _fail(source: str, problem: str) -> RigMapError:
@@ -111,6 +131,20 @@ def _role_table(data: Mapping[str, Any], key: str, source: str) -> dict[str, str
     return {role: table[role] for role in ROLES if role in table}
 
 
+def _axes_table(data: Mapping[str, Any], source: str) -> dict[str, str]:
+    table = data.get("axes", {})
+    if not isinstance(table, dict):
+        raise _fail(source, f"'axes' must be an object of group -> axis, got {type(table).__name__}")
+    unknown = [key for key in table if key not in _AXIS_KEYS]
+    if unknown:
+        raise _fail(source, f"unknown key(s) in 'axes': {', '.join(repr(k) for k in unknown)}; allowed: "
+                            f"{', '.join(AXIS_GROUPS)}, each optionally with .L or .R, or one of their roles")
+    bad = [f"{key!r}: {value!r}" for key, value in table.items() if value not in AXES]
+    if bad:
+        raise _fail(source, f"bad axis value(s) in 'axes': {', '.join(bad)}; an axis is one of {', '.join(AXES)}")
+    return {key: table[key] for key in _AXIS_KEYS if key in table}
+
+
 def _check_header(data: Any, source: str) -> None:
     if not isinstance(data, dict):
         raise _fail(source, f"the top level must be a JSON object, got {type(data).__name__}")
@@ -145,8 +179,10 @@ def parse_map(data: Any, source: str = "<data>") -> RigMap:
     notes = (notes,) if isinstance(notes, str) else notes
     if not isinstance(notes, list | tuple) or not all(isinstance(note, str) for note in notes):
         raise _fail(source, "'notes' must be a string or a list of strings")
+    axes = _axes_table(data, source)
     return RigMap(name=data["name"], description=data.get("description", ""), bones=MappingProxyType(bones),
-                  controls=MappingProxyType(controls), notes=tuple(notes), source=source)
+                  controls=MappingProxyType(controls), notes=tuple(notes), source=source,
+                  axes=MappingProxyType(axes))
 
 
 def load_map(path: str | Path) -> RigMap:
@@ -207,6 +243,10 @@ class Detection:
         """Whether every required role resolved, so the lifting can run."""
         return not self.missing_required
 
+    def axis(self, role: str) -> tuple[int, float]:
+        """``(axis index, sign)`` of a role from the map's ``axes`` (the defaults for the heuristic)."""
+        return role_axis(self.rigmap.axes if self.rigmap is not None else {}, role)
+
     def control(self, role: str) -> str | None:
         """The rig's bone to pose for a role (the map's control if any), or None when the role is not mapped."""
         if role not in self.mapped:
@@ -218,8 +258,11 @@ class Detection:
     def to_rigmap(self, name: str, description: str = "") -> RigMap:
         """The resolved roles as a new map (to save with ``dumps`` and edit); RigMapError if required roles lack."""
         notes = (f"detected from map {self.name!r}",) if self.rigmap else ("guessed from bone-name patterns",)
-        return parse_map({"format": FORMAT, "version": VERSION, "name": name, "description": description,
-                          "notes": list(notes), "bones": dict(self.mapped)})
+        data = {"format": FORMAT, "version": VERSION, "name": name, "description": description,
+                "notes": list(notes), "bones": dict(self.mapped)}
+        if self.rigmap is not None and self.rigmap.axes:
+            data["axes"] = dict(self.rigmap.axes)
+        return parse_map(data)
 
 
 def _resolve(rigmap: RigMap, names: list[str]) -> tuple[dict[str, str], float]:

@@ -62,6 +62,23 @@ REQUIRED_ROLES: Final = frozenset(role for group in REQUIRED for role in group)
 OPTIONAL_ROLES: Final = tuple(role for role in ROLES if role not in REQUIRED_ROLES)
 
 
+# Rotation axes a rig map may set per group of roles (rigmap "axes"): a group's roles rotate (or, for the brows,
+# slide) about/along this local axis of their bone when the lifting drives them positively. The defaults are the
+# default character's axes (docs/rigs.md): +X flexes the jaw open, the lids shut and the fingers toward the palm,
+# and +Y raises a brow. A key may name one side (``"finger.L"``), which wins over the group, or one role
+# (``"thumb.02.R"``), which wins over both (imported rigs whose joints do not share a frame).
+AXIS_GROUPS: Final = {"jaw": ("jaw",), "eyelid": ("eyelid_upper",), "brow": ("brow",), "thumb": ("thumb",),
+                      "finger": ("index", "middle", "ring", "pinky")}
+AXIS_DEFAULTS: Final = {"jaw": "X", "eyelid": "X", "brow": "Y", "thumb": "X", "finger": "X"}
+AXES: Final = ("X", "-X", "Y", "-Y", "Z", "-Z")
+
+
+def axis_group(role: str) -> str | None:
+    """The ``AXIS_GROUPS`` key of a role (``"index.02.L" -> "finger"``), or None for roles without one."""
+    base = role.split(".", 1)[0]
+    return next((group for group, bases in AXIS_GROUPS.items() if base in bases), None)
+
+
 def part_of(role: str) -> str:
     """The body part (a key of ``ROLES_BY_PART``) a role belongs to; KeyError for an unknown role."""
     for part, roles in ROLES_BY_PART.items():

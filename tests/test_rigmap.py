@@ -289,6 +289,43 @@ def test_malformed_files_are_rejected(tmp_path, content, problem):
     assert str(path) in str(error.value) and problem in str(error.value)
 
 
+@pytest.mark.parametrize(("axes", "problem"), [
+    ([1], "'axes' must be an object of group -> axis"),
+    ({"fingers": "X"}, "unknown key(s) in 'axes': 'fingers'; allowed: jaw, eyelid, brow, thumb, finger"),
+    ({"hand.L": "X"}, "unknown key(s) in 'axes': 'hand.L'"),
+    ({"jaw": "x"}, "bad axis value(s) in 'axes': 'jaw': 'x'; an axis is one of X, -X, Y, -Y, Z, -Z"),
+    ({"finger.L": "+Z"}, "'finger.L': '+Z'"),
+])
+def test_bad_axes_are_rejected(tmp_path, axes, problem):
+    """'axes' must map axis groups (optionally per side, or one role) to one of the six signed axes."""
+    with pytest.raises(RigMapError) as error:
+        load_map(write_map(tmp_path, minimal(axes=axes)))
+    assert problem in str(error.value)
+
+
+def test_axes_default_to_local_x_and_resolve_role_then_side_then_group(tmp_path):
+    """Without 'axes' every role flexes about +X (brows slide along +Y); a role's key beats its side's and group's."""
+    plain = load_map(write_map(tmp_path, minimal()))
+    assert plain.axis("jaw") == (0, 1.0) and plain.axis("index.02.L") == (0, 1.0) and plain.axis("brow.R") == (1, 1.0)
+    rigmap = parse_map(minimal(axes={"finger": "Z", "finger.R": "-Y", "thumb.02.R": "-Z", "jaw": "-X"}))
+    assert rigmap.axis("middle.03.L") == (2, 1.0)
+    assert rigmap.axis("middle.03.R") == (1, -1.0)
+    assert rigmap.axis("thumb.02.R") == (2, -1.0) and rigmap.axis("thumb.01.R") == (0, 1.0)
+    assert rigmap.axis("jaw") == (0, -1.0)
+    assert parse_map(rigmap.to_json()).axes == rigmap.axes
+    assert match_map(rigmap, ["x"]).axis("jaw") == (0, -1.0)
+    with pytest.raises(KeyError, match="no rotation axis group"):
+        rigmap.axis("hand.L")
+
+
+def test_shipped_axes_match_the_measured_rolls():
+    """The axes measured in Blender (blender_tests/test_bridge_axes.py) are the ones the shipped maps carry."""
+    maps = builtin_maps()
+    assert maps["genea_geneva"].axis("index.02.L") == (2, -1.0) and maps["genea_geneva"].axis("jaw") == (0, -1.0)
+    assert maps["rigify"].axis("thumb.01.L") == (2, 1.0) == maps["rigify_metarig"].axis("thumb.03.L")
+    assert maps["default"].axes == {} and maps["mixamo"].axes == {}
+
+
 def test_unknown_role_suggests_the_right_one(tmp_path):
     """An unknown role is named, with the closest real role suggested."""
     data = minimal()
