@@ -14,7 +14,7 @@ import bpy
 from helpers import FIXTURES, REPO, RIGS, BlenderTestCase
 from test_usd_export import inspect_usd
 
-from addon import compat
+from addon import compat, usd_export
 
 SPEECH = [FIXTURES / "speech" / "arctic" / "arctic_a0007.wav", FIXTURES / "speech" / "rhubarb" / "cs_female_o_a.ogg"]
 
@@ -96,6 +96,19 @@ class BatchTest(BlenderTestCase):
         proc = run_batch(["--audio", str(SPEECH[0]), "--template", "sideways", "--out", str(self.out)])
         self.assertEqual(proc.returncode, 2, proc.stdout + proc.stderr)
         self.assertIn("--template", proc.stderr)
+
+    def test_blenders_own_usd_writer_where_it_exists(self):
+        args = ["--audio", str(SPEECH[0]), "--out", str(self.out), "--usd", "--usd-writer", "blender"]
+        proc = run_batch(args)
+        if not usd_export.blender_exporter_available():
+            self.assertEqual(proc.returncode, 2, proc.stdout + proc.stderr)
+            self.assertIn("4.1", proc.stderr)
+            return
+        self.assertEqual(proc.returncode, 0, proc.stdout + proc.stderr)
+        take = self.summary()["takes"][0]
+        info = inspect_usd(Path(take["outputs"]["usd"]), frames=(take["frames"][0],), check=False)
+        self.assertEqual(len(info["joint_order"]), 56)  # the default character's bones
+        self.assertEqual(info["fps"], 24.0)
 
     def test_a_users_rig_file_with_a_scene(self):
         """An FBX character brought into a scene file of the user's, mapped automatically, exported to USD."""
