@@ -8,6 +8,7 @@ parent-relative rest matrices, and each frame's local transforms come from the *
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import bpy
@@ -154,8 +155,10 @@ def _mesh(obj: bpy.types.Object, armature_obj: bpy.types.Object, joint_index: di
                     joint_indices=joints, joint_weights=weights, normals=normals, display_color=color)
 
 
-def sample_pose(armature_obj: bpy.types.Object, bones: list[bpy.types.Bone], frames: list[int]) -> np.ndarray:
-    """(F, J, 4, 4) evaluated armature-space pose matrices at ``frames`` (the scene's frame is put back)."""
+def sample_pose(armature_obj: bpy.types.Object, bones: list[bpy.types.Bone], frames: list[int],
+                progress: Callable[[int, int], None] | None = None) -> np.ndarray:
+    """(F, J, 4, 4) evaluated armature-space pose matrices at ``frames`` (the scene's frame is put back);
+    ``progress(done, total)`` is called every 24 frames."""
     scene = bpy.context.scene
     current = scene.frame_current
     pbones = [armature_obj.pose.bones[b.name] for b in bones]
@@ -164,13 +167,16 @@ def sample_pose(armature_obj: bpy.types.Object, bones: list[bpy.types.Bone], fra
         for f, frame in enumerate(frames):
             scene.frame_set(frame)
             out[f] = _matrices(pb.matrix for pb in pbones)
+            if progress is not None and (f % 24 == 0 or f == len(frames) - 1):
+                progress(f + 1, len(frames))
     finally:
         scene.frame_set(current)
     return out
 
 
 def extract_scene(armature_obj: bpy.types.Object, frame_start: int, frame_end: int, *,
-                  audio_path: str | None = None, audio_start_frame: int = 1) -> SkelScene:
+                  audio_path: str | None = None, audio_start_frame: int = 1,
+                  progress: Callable[[int, int], None] | None = None) -> SkelScene:
     """The armature, its skinned meshes and its evaluated animation over ``frame_start..frame_end``."""
     if armature_obj is None or armature_obj.type != "ARMATURE":
         raise ExtractError("USD export needs an armature object")
@@ -184,7 +190,7 @@ def extract_scene(armature_obj: bpy.types.Object, frame_start: int, frame_end: i
     bind = _matrices(b.matrix_local for b in bones)
     rest = _local(bind, parents)
     frames = list(range(frame_start, frame_end + 1))
-    local = _local(sample_pose(armature_obj, bones, frames), parents)
+    local = _local(sample_pose(armature_obj, bones, frames, progress), parents)
     translations, rotations, scales = decompose(local)
     meshes = [_mesh(obj, armature_obj, index) for obj in skinned_meshes(armature_obj)]
     action = armature_obj.animation_data.action if armature_obj.animation_data else None

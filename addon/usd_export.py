@@ -14,6 +14,7 @@ import filecmp
 import os
 import shutil
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -111,11 +112,13 @@ def _blender_export(obj: bpy.types.Object, path: Path, frame_start: int, frame_e
 
 def export_usd(obj: bpy.types.Object, filepath: str | Path, *, writer: str = "SDT",
                frame_range: tuple[int, int] | None = None, audio: tuple[str, int] | None = None,
-               include_audio: bool = True, copy_audio: bool = False, python: str = "") -> ExportResult:
+               include_audio: bool = True, copy_audio: bool = False, python: str = "",
+               progress: Callable[[int, int], None] | None = None) -> ExportResult:
     """Export the armature ``obj`` (its skinned meshes and animation over ``frame_range``) to ``filepath``.
 
     ``audio`` is (file, start frame); by default the sequencer's sound strip over the range is referenced (by a
     path relative to the USD file), or, with ``copy_audio``, a copy of it beside the USD file.
+    ``progress(done, total)`` follows the frames sampled (the SDT writer).
     """
     if obj is None or obj.type != "ARMATURE":
         raise UsdExportError("select the character's armature to export")
@@ -144,7 +147,7 @@ def export_usd(obj: bpy.types.Object, filepath: str | Path, *, writer: str = "SD
                             len(skel_extract.skinned_meshes(obj)), None)
     try:
         scene = skel_extract.extract_scene(obj, start, end, audio_path=audio[0] if audio else None,
-                                           audio_start_frame=audio[1] if audio else start)
+                                           audio_start_frame=audio[1] if audio else start, progress=progress)
     except skel_extract.ExtractError as exc:
         raise UsdExportError(str(exc)) from exc
     except Exception as exc:  # SkelScene.validate: a rig the format cannot hold (NaN, bad weights)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 from bpy_extras.io_utils import ExportHelper
 
-from . import usd_export
+from . import compat, usd_export
 from .preferences import get_preferences
 
 
@@ -41,6 +41,9 @@ class SDT_OT_export_usd(bpy.types.Operator, ExportHelper):
     include_audio: bpy.props.BoolProperty(
         name="Audio", default=True,
         description="Reference the sequencer's sound strip (SDT writer: UsdMedia.SpatialAudio)")
+    copy_audio: bpy.props.BoolProperty(
+        name="Copy audio", default=False,
+        description="Copy the sound file beside the USD file and reference the copy, so they travel together")
 
     def _armature(self, context: bpy.types.Context):
         if self.armature:
@@ -53,12 +56,19 @@ class SDT_OT_export_usd(bpy.types.Operator, ExportHelper):
         scene = context.scene
         frame_range = (scene.frame_start, scene.frame_end) if self.use_scene_range else None
         prefs = get_preferences(context)
+        wm = context.window_manager
+        scale = compat.progress_scale()
+        wm.progress_begin(0, scale)
         try:
-            result = usd_export.export_usd(obj, self.filepath, writer=self.writer or "SDT",
-                                           frame_range=frame_range, include_audio=self.include_audio,
-                                           python=prefs.core_python if prefs else "")
+            result = usd_export.export_usd(
+                obj, self.filepath, writer=self.writer or "SDT", frame_range=frame_range,
+                include_audio=self.include_audio, copy_audio=self.copy_audio,
+                python=prefs.core_python if prefs else "",
+                progress=lambda done, total: wm.progress_update(int(done / total * (scale - 1))))
         except usd_export.UsdExportError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        finally:
+            wm.progress_end()
         self.report({"INFO"}, f"wrote {result.path} (frames {result.frame_start}-{result.frame_end})")
         return {"FINISHED"}

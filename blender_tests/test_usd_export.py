@@ -92,8 +92,11 @@ class UsdExportTest(BlenderTestCase):
     def test_sdt_writer_matches_blenders_evaluated_pose(self):
         """ComplianceChecker passes; UsdSkel joint transforms equal the evaluated pose within 1e-4; fps, audio."""
         path = self.tmp / "character.usda"
-        result = usd_export.export_usd(self.obj, path)
+        seen: list[tuple[int, int]] = []
+        result = usd_export.export_usd(self.obj, path, progress=lambda done, total: seen.append((done, total)))
         self.assertEqual((result.frame_start, result.frame_end), (1, 12))
+        self.assertEqual(seen[-1], (12, 12))  # progress follows the frames sampled
+        self.assertEqual(sorted(seen), seen)
         self.assertTrue(path.is_file())
         info = inspect_usd(path)
         self.assertFalse(info["compliance"]["failed_checks"] or info["compliance"]["errors"], info["compliance"])
