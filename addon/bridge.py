@@ -1,9 +1,11 @@
 """The only place numpy arrays meet bpy: measure a rig's rest pose, and bake a lifted take onto it.
 
 ``measure_rig`` reads rest-pose bone heads (armature space) into ``RigMeasurements``. ``apply_lifted`` drives the
-arms with temporary IK (empties for the wrist targets and elbow poles, keyed in bulk), keys the head, jaw and finger
-rotations directly, bakes everything with visual keying into one new action and removes every helper; on any error it
-removes what it made and restores the previous action, mode, selection and frame.
+arms with temporary IK (empties for the wrist targets and elbow poles, keyed in bulk), keys the trunk lean, neck,
+head, clavicles (``sdt_core.lifting.posing``), jaw, eyelids, brows and finger curls directly (about the rig map's
+``axes``), sets a generated Rigify rig's IK/FK switches to FK, bakes everything with visual keying into one new action
+and removes every helper; on any error it removes what it made and restores the previous action, mode, selection,
+switches and frame.
 """
 
 from __future__ import annotations
