@@ -132,16 +132,17 @@ def find_core_python(preference: str = "") -> str:
 
 
 def in_process_available() -> bool:
-    """True when this Python (Blender's) has torch and sdt_core itself."""
+    """True when this Python (Blender's) has torch and a full sdt_core (with its data: the copy vendored into the
+    add-on zip has Python files only, enough for the lifting but not for generation)."""
     if os.environ.get(ENV_FORCE_SUBPROCESS) == "1":
         return False
     try:
         import torch  # noqa: F401
 
-        import sdt_core  # noqa: F401
+        import sdt_core
     except ImportError:
         return False
-    return True
+    return (Path(sdt_core.__file__).parent / "data" / "speakers_stat.json").is_file()
 
 
 @dataclass

@@ -16,7 +16,9 @@ import bpy
 from helpers import REPO, BlenderTestCase
 
 ADDON_FILES = ("__init__.py", "blender_manifest.toml", "bridge.py", "compat.py", "core_path.py", "operators.py",
-               "panels.py", "preferences.py", "properties.py", "registration.py", "runner.py")
+               "panels.py", "preferences.py", "properties.py", "registration.py", "runner.py", "batch.py",
+               "skel_extract.py", "usd_export.py", "usd_operator.py")
+SPEECH = REPO.parent / "shared" / "fixtures" / "speech" / "arctic" / "arctic_a0007.wav"
 
 
 INSTALL_SCRIPT = """
@@ -55,7 +57,8 @@ class BuildTest(BlenderTestCase):
             assert f"sdt_gestures/{name}" in names, name
         for name in ("rigs/rigmap.py", "rigs/roles.py", "rigs/names.py", "rigs/maps/default.json",
                      "rigs/maps/mixamo.json", "rigs/default_character.blend", "sdt_core/__init__.py",
-                     "sdt_core/lifting/take.py", "sdt_core/lifting/io.py", "sdt_core/takefile.py"):
+                     "sdt_core/lifting/take.py", "sdt_core/lifting/io.py", "sdt_core/takefile.py",
+                     "sdt_core/usdskel/scene.py", "sdt_core/usdskel/writer.py"):
             assert f"sdt_gestures/_vendor/{name}" in names, name
         assert not any("__pycache__" in name for name in names)
         manifest = tomllib.loads(zipfile.ZipFile(self.zip_path).read("sdt_gestures/blender_manifest.toml").decode())
@@ -111,3 +114,21 @@ class BuildTest(BlenderTestCase):
             sys.path[:] = [p for p in path_before if p != str(target) and not p.startswith(str(target))]
             for name in [n for n in sys.modules if n == "sdt_gestures" or n.startswith("sdt_gestures.")]:
                 del sys.modules[name]
+
+    def test_the_batch_runs_from_the_unpacked_zip(self):
+        """batch.py of an installed add-on, with its vendored packages and the project's Python for the core."""
+        target = self.tmp / "batch_addons"
+        zipfile.ZipFile(self.zip_path).extractall(target)
+        batch = target / "sdt_gestures" / "batch.py"
+        out = self.tmp / "batch_out"
+        args = ["--audio", str(SPEECH), "--out", str(out), "--usd", "--python", str(REPO / ".venv" / "bin" / "python")]
+        binary = Path(bpy.app.binary_path or "")
+        if binary.name.startswith("blender") and binary.is_file():
+            cmd = [str(binary), "-b", "--factory-startup", "-noaudio", "--python", str(batch), "--", *args]
+        else:
+            cmd = [sys.executable, str(batch), *args]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=str(self.tmp))
+        assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["ok"] == 1, summary
+        assert Path(summary["takes"][0]["outputs"]["usd"]).stat().st_size > 100_000
