@@ -15,8 +15,16 @@ RIGS = FIXTURES / "rigs"
 
 
 def reset() -> None:
-    """Start from an empty factory-settings file (no cube, camera or light; add-ons back to defaults)."""
+    """Start from an empty factory-settings file (no cube, camera or light; add-ons back to defaults).
+
+    In the bpy 5.0 module, factory settings turn Rigify off without unregistering it and leave its load_post
+    handler behind, which then fails on every later file load; such leftover handlers are removed.
+    """
     bpy.ops.wm.read_factory_settings(use_empty=True)
+    if "rigify" not in bpy.context.preferences.addons:
+        for handler in list(bpy.app.handlers.load_post):
+            if getattr(handler, "__module__", "").startswith("rigify."):
+                bpy.app.handlers.load_post.remove(handler)
 
 
 class BlenderTestCase(unittest.TestCase):

@@ -19,7 +19,7 @@ from helpers import FIXTURES, REPO, BlenderTestCase
 from mathutils import Quaternion
 
 import addon
-from addon import bridge, compat
+from addon import bridge, compat, direct_pose
 
 AUDIO = FIXTURES / "speech" / "arctic" / "arctic_a0007.wav"
 REFERENCE = FIXTURES.parent / "reference" / "sdt_bp_random.pth"  # ../shared/reference
@@ -184,8 +184,8 @@ class GenerateTest(AddonTestCase):
             assert math.degrees(turn.rotation_difference(want).angle) < 0.5, (frame, turn, want)
             neck_turn.append((obj.pose.bones["neck"].matrix.to_quaternion() @ rest_neck.inverted()).angle)
             head_turn.append(want.angle)
-        # the neck carries its share of the turn (bridge.NECK_SHARE), so it moves with the head
-        assert np.allclose(neck_turn, bridge.NECK_SHARE * np.array(head_turn), atol=math.radians(0.5))
+        # the neck carries its share of the turn (direct_pose.NECK_SHARE), so it moves with the head
+        assert np.allclose(neck_turn, direct_pose.NECK_SHARE * np.array(head_turn), atol=math.radians(0.5))
         assert max(head_turn) > math.radians(1.0)
         strips = list(compat.sequencer_strips(bpy.context.scene))
         assert len(strips) == 1

@@ -139,7 +139,7 @@ class BridgeTest(BlenderTestCase):
         def broken(*_args, **_kwargs):
             raise RuntimeError("bake failed on purpose")
 
-        original, bridge._bake = bridge._bake, broken
+        original, bridge.bake_visual = bridge.bake_visual, broken
         try:
             bridge.apply_lifted(obj, rigmap, _fake_lifted(obj, rigmap), start_frame=1, action_name="take")
         except RuntimeError as exc:
@@ -147,7 +147,7 @@ class BridgeTest(BlenderTestCase):
         else:
             message = ""
         finally:
-            bridge._bake = original
+            bridge.bake_visual = original
         assert message == "bake failed on purpose"
         after = (len(bpy.data.objects), sorted(a.name for a in bpy.data.actions),
                  sum(len(pb.constraints) for pb in obj.pose.bones))

@@ -60,11 +60,11 @@ class RigifyBakeTest(BlenderTestCase):
         def broken(*_args, **_kwargs):
             raise RuntimeError("bake failed on purpose")
 
-        original, bridge._bake = bridge._bake, broken
+        original, bridge.bake_visual = bridge.bake_visual, broken
         try:
             with self.assertRaises(RuntimeError):
                 bridge.apply_lifted(rig, self.rigmap, self._lifted(), start_frame=1, action_name="take")
         finally:
-            bridge._bake = original
+            bridge.bake_visual = original
         assert all(rig.pose.bones[f"upper_arm_parent.{s}"]["IK_FK"] == 0.0 for s in "LR")
         assert (sorted(a.name for a in bpy.data.actions), len(bpy.data.objects)) == before

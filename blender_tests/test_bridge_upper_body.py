@@ -16,7 +16,7 @@ from helpers import REPO, BlenderTestCase
 from mathutils import Quaternion, Vector
 from test_addon import START, AddonTestCase, _Captured
 
-from addon import bridge
+from addon import bridge, direct_pose
 
 CHARACTER = REPO / "rigs" / "default_character.blend"
 N = 24
@@ -37,7 +37,7 @@ def _made_up_take(obj, rigmap, n: int = N):
     torso = np.stack([_wave(8.0, n=n), _wave(6.0, phase=1.0, n=n), _wave(4.0, phase=2.0, n=n)], axis=-1)
     head = np.stack([_wave(15.0, phase=0.5, n=n), _wave(-8.0, n=n), _wave(5.0, phase=1.5, n=n)], axis=-1)
     torso_q, head_q = euler_to_quaternion(torso), euler_to_quaternion(head)
-    carried = pose_upper_body(bridge._rest_chain(obj, rigmap), head_q, torso_q, None).heads
+    carried = pose_upper_body(direct_pose.rest_chain(obj, rigmap), head_q, torso_q, None).heads
     shoulder = np.stack([carried["upper_arm.R"], carried["upper_arm.L"]], axis=1)
     shoulder[:, :, 2] += 0.015 * np.sin(np.linspace(0.0, 4.0, n))[:, None] * np.array([1.0, -1.0])  # a shrug
     bend = np.array([0.0, -0.6, -0.8])  # upper arm down and forward, forearm forward: reachable, bent elbows
@@ -75,7 +75,7 @@ class UpperBodyTest(BlenderTestCase):
         assert not any(o.name.startswith(bridge.HELPER_PREFIX) for o in bpy.data.objects)
         baked = {c.data_path.split('"')[1] for c in _fcurves(action)}
         assert {"spine", "chest", "shoulder.L", "shoulder.R", "eyelid_upper.L", "brow.R"} <= baked
-        lift = bridge.BROW_LIFT * lifted.rig.shoulder_width
+        lift = direct_pose.BROW_LIFT * lifted.rig.shoulder_width
         worst = {"chest": 0.0, "head": 0.0, "shoulder": 0.0, "wrist": 0.0, "lid": 0.0, "brow": 0.0}
         for i in range(N):
             bpy.context.scene.frame_set(1 + i)
@@ -88,7 +88,7 @@ class UpperBodyTest(BlenderTestCase):
                 worst["wrist"] = max(worst["wrist"], (wrist - Vector(lifted.wrist[i, s])).length)
                 lid = obj.pose.bones[f"eyelid_upper.{side}"].rotation_quaternion
                 lid_angle = 2.0 * math.atan2(lid.x, lid.w)
-                worst["lid"] = max(worst["lid"], abs(lid_angle - bridge.EYELID_CLOSE * lifted.eyelids[i, s]))
+                worst["lid"] = max(worst["lid"], abs(lid_angle - direct_pose.EYELID_CLOSE * lifted.eyelids[i, s]))
                 brow = obj.pose.bones[f"brow.{side}"]
                 up = Vector(obj.data.bones[f"brow.{side}"].matrix_local.col[1][:3])
                 rest = _turn(obj, "head") @ (rest_brow[side] - Vector(obj.data.bones["head"].head_local))

@@ -1,0 +1,33 @@
+"""How the bridge reads a rig map: the bone and the control of a role, required bones, and the bridge's error."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import bpy
+
+SIDES = ("R", "L")  # LiftedTake side index 0 = right, 1 = left
+
+
+class BridgeError(Exception):
+    """The rig cannot take the lifted tracks (a missing bone, a bad frame range); meant for the user."""
+
+def bone_name(rigmap, role: str) -> str | None:
+    return rigmap.mapped.get(role)
+
+def control_name(rigmap, role: str) -> str | None:
+    """The bone to pose for a role: the map's control (generated Rigify) or the mapped bone."""
+    return rigmap.control(role) if hasattr(rigmap, "control") else rigmap.mapped.get(role)
+
+def require(obj: bpy.types.Object, rigmap, roles: Iterable[str]) -> dict[str, str]:
+    bones = {}
+    missing = []
+    for role in roles:
+        name = bone_name(rigmap, role)
+        if name is None or name not in obj.data.bones:
+            missing.append(f"{role} ({name})" if name else role)
+        else:
+            bones[role] = name
+    if missing:
+        raise BridgeError(f"armature {obj.name!r} lacks the bone(s) for: {', '.join(missing)}")
+    return bones
