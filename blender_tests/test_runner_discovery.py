@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -43,3 +44,13 @@ class DiscoveryCacheTest(BlenderTestCase):
         with self.assertRaisesRegex(runner.RunnerError, "preferences"):
             runner.find_core_python(str(python))
         self.assertEqual(checks, [str(python), str(python)])
+
+
+class CoreModeTest(BlenderTestCase):
+    def test_the_expected_core_mode(self):
+        """scripts/blender_tests.sh says which path each Blender must take: the 3.4 binary (no torch in its Python)
+        the worker process, the bpy module in the project's environment in-process."""
+        expected = os.environ.get("SDT_EXPECT_CORE_MODE")
+        if not expected:
+            self.skipTest("SDT_EXPECT_CORE_MODE not set (run through scripts/blender_tests.sh)")
+        self.assertEqual("in-process" if runner.in_process_available() else "subprocess", expected)
