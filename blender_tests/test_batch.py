@@ -96,9 +96,14 @@ class BatchTest(BlenderTestCase):
         proc = run_batch(["--audio", str(SPEECH[0]), "--template", "sideways", "--out", str(self.out)])
         self.assertEqual(proc.returncode, 2, proc.stdout + proc.stderr)
         self.assertIn("--template", proc.stderr)
+        proc = run_batch(["--audio", str(SPEECH[0]), "--map", "no_such_map", "--out", str(self.out)])
+        self.assertEqual(proc.returncode, 2, proc.stdout + proc.stderr)
+        self.assertIn("no_such_map", proc.stderr)
+        self.assertIn("mixamo", proc.stderr)  # the built-in maps are listed
 
     def test_blenders_own_usd_writer_where_it_exists(self):
-        args = ["--audio", str(SPEECH[0]), "--out", str(self.out), "--usd", "--usd-writer", "blender"]
+        args = ["--audio", str(SPEECH[0]), "--map", "default", "--out", str(self.out),  # a built-in map by name
+                "--usd", "--usd-writer", "blender"]
         proc = run_batch(args)
         if not usd_export.blender_exporter_available():
             self.assertEqual(proc.returncode, 2, proc.stdout + proc.stderr)
@@ -119,9 +124,11 @@ class BatchTest(BlenderTestCase):
         bpy.ops.wm.save_as_mainfile(filepath=str(scene_file))
         original = hashlib.sha256(scene_file.read_bytes()).hexdigest()
         fbx = RIGS / "genea_geneva" / "GenevaModel_v2_Tpose_Final.fbx"
+        rig_map = REPO / "rigs" / "maps" / "genea_geneva.json"  # a map given as a file, as a user's own would be
         proc = run_batch(["--scene", str(scene_file), "--audio", str(SPEECH[0]), "--rig", str(fbx),
-                          "--out", str(self.out), "--usd", "--blend", "--seed", "4"])
+                          "--map", str(rig_map), "--out", str(self.out), "--usd", "--blend", "--seed", "4"])
         self.assertEqual(proc.returncode, 0, proc.stdout + proc.stderr)
+        self.assertEqual(self.summary()["map"], str(rig_map))
         take = self.summary()["takes"][0]
         self.assertTrue(take["ok"], take)
         self.assertIn("seed 4", take["action"])
