@@ -22,15 +22,24 @@ from sdt_core.lifting import LiftedTake  # noqa: E402
 from sdt_core.lifting.posing import NECK_SHARE, ORDER, RestBone, pose_upper_body  # noqa: E402
 
 log = logging.getLogger(__name__)
-__all__ = ["BROW_LIFT", "EYELID_CLOSE", "NECK_SHARE", "direct_locations", "direct_rotations", "rest_chain",
-           "x_rotations"]
+__all__ = ["NECK_SHARE", "amount", "direct_locations", "direct_rotations", "rest_chain", "x_rotations"]
 
 FINGERS = ("thumb", "index", "middle", "ring", "pinky")
 JOINTS = ("01", "02", "03")
-# A closure of 1 turns the upper lid this far about its local X. The default character's open lid edge sits 37°
-# above the eye's front and a shut one about 35° below it (docs/rigs.md), about what a human upper lid travels.
-EYELID_CLOSE = math.radians(70.0)
-BROW_LIFT = 0.026  # of the shoulder width, along the brow's local Y at a raise of 1: 9 mm on the default character
+
+
+def amount(rigmap, channel: str) -> float:
+    """How far a fully driven channel moves this rig (rig map ``amounts``; defaults in ``rigs.roles.AMOUNTS``).
+
+    The defaults suit the default character: a closure of 1 turns the upper lid 70° (its open lid edge sits 37°
+    above the eye's front, a shut one about 35° below, about what a human upper lid travels); a brow raise of 1
+    slides the brow 2.6 % of the shoulder width (9 mm); the jaw opens by the lifted angle (gain 1).
+    """
+    if hasattr(rigmap, "amount"):
+        return rigmap.amount(channel)
+    from rigs.roles import AMOUNTS
+
+    return AMOUNTS[channel][0]
 
 
 def x_rotations(angles: np.ndarray) -> list[Quaternion]:
@@ -97,7 +106,7 @@ def direct_rotations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict[
         log.debug("upper-arm heads off the lifted shoulders: max %.4f", float(pose.shoulder_residual.max()))
     jaw = control_name(rigmap, "jaw")
     if jaw and jaw in obj.pose.bones:
-        out[jaw] = _role_rotations(rigmap, "jaw", np.asarray(lifted.jaw, float))
+        out[jaw] = _role_rotations(rigmap, "jaw", amount(rigmap, "jaw") * np.asarray(lifted.jaw, float))
     curls = np.asarray(lifted.finger_curl, float)
     for s, side in enumerate(SIDES):
         for f, finger in enumerate(FINGERS):
@@ -111,7 +120,8 @@ def direct_rotations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict[
             name = control_name(rigmap, f"eyelid_upper.{side}")
             if name and name in obj.pose.bones:
                 out[name] = _role_rotations(rigmap, f"eyelid_upper.{side}",
-                                            EYELID_CLOSE * np.asarray(lifted.eyelids, float)[:, s])
+                                            math.radians(amount(rigmap, "eyelid"))
+                                            * np.asarray(lifted.eyelids, float)[:, s])
     return out
 
 def direct_locations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict[str, np.ndarray]:
@@ -119,7 +129,7 @@ def direct_locations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict[
     out: dict[str, np.ndarray] = {}
     if lifted.brows is None:
         return out
-    lift = BROW_LIFT * lifted.rig.shoulder_width
+    lift = amount(rigmap, "brow") * lifted.rig.shoulder_width
     for s, side in enumerate(SIDES):
         name = control_name(rigmap, f"brow.{side}")
         if name and name in obj.pose.bones:

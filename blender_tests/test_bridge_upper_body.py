@@ -9,6 +9,7 @@ without the clavicles.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import bpy
 import numpy as np
@@ -75,7 +76,8 @@ class UpperBodyTest(BlenderTestCase):
         assert not any(o.name.startswith(bridge.HELPER_PREFIX) for o in bpy.data.objects)
         baked = {c.data_path.split('"')[1] for c in _fcurves(action)}
         assert {"spine", "chest", "shoulder.L", "shoulder.R", "eyelid_upper.L", "brow.R"} <= baked
-        lift = direct_pose.BROW_LIFT * lifted.rig.shoulder_width
+        lift = direct_pose.amount(rigmap, "brow") * lifted.rig.shoulder_width
+        lid_full = math.radians(direct_pose.amount(rigmap, "eyelid"))
         worst = {"chest": 0.0, "head": 0.0, "shoulder": 0.0, "wrist": 0.0, "lid": 0.0, "brow": 0.0}
         for i in range(N):
             bpy.context.scene.frame_set(1 + i)
@@ -88,7 +90,7 @@ class UpperBodyTest(BlenderTestCase):
                 worst["wrist"] = max(worst["wrist"], (wrist - Vector(lifted.wrist[i, s])).length)
                 lid = obj.pose.bones[f"eyelid_upper.{side}"].rotation_quaternion
                 lid_angle = 2.0 * math.atan2(lid.x, lid.w)
-                worst["lid"] = max(worst["lid"], abs(lid_angle - direct_pose.EYELID_CLOSE * lifted.eyelids[i, s]))
+                worst["lid"] = max(worst["lid"], abs(lid_angle - lid_full * lifted.eyelids[i, s]))
                 brow = obj.pose.bones[f"brow.{side}"]
                 up = Vector(obj.data.bones[f"brow.{side}"].matrix_local.col[1][:3])
                 rest = _turn(obj, "head") @ (rest_brow[side] - Vector(obj.data.bones["head"].head_local))
@@ -109,6 +111,36 @@ def _fcurves(action):
     from addon import compat
 
     return compat.fcurves(action)
+
+
+class AmountsTest(BlenderTestCase):
+    def test_a_maps_amounts_scale_the_lids_and_the_jaw(self):
+        """A user's map with "amounts" {eyelid: 35, jaw: 0.5}: the lids turn 35 deg at a full closure and the jaw
+        opens half the lifted angle, measured on the baked rig."""
+        import json
+        import tempfile
+
+        bpy.ops.wm.open_mainfile(filepath=str(CHARACTER))
+        obj = bpy.data.objects["SDT_Character"]
+        data = json.loads((REPO / "rigs" / "maps" / "default.json").read_text())
+        data["amounts"] = {"eyelid": 35.0, "jaw": 0.5}
+        path = Path(tempfile.mkdtemp(prefix="sdt_amounts_")) / "mine.json"
+        path.write_text(json.dumps(data))
+        rigmap = bridge.resolve_rigmap(obj, "FILE", path=str(path))
+        lifted = _made_up_take(obj, rigmap)
+        lifted.jaw[:] = np.linspace(0.0, 0.3, N)
+        bridge.apply_lifted(obj, rigmap, lifted, start_frame=1, action_name="amounts")
+        worst_lid = worst_jaw = 0.0
+        for i in range(N):
+            bpy.context.scene.frame_set(1 + i)
+            lid = obj.pose.bones["eyelid_upper.R"].rotation_quaternion
+            worst_lid = max(worst_lid, abs(2.0 * math.atan2(lid.x, lid.w) - math.radians(35.0) * lifted.eyelids[i, 0]))
+            jaw = obj.pose.bones["jaw"].rotation_quaternion
+            worst_jaw = max(worst_jaw, abs(2.0 * math.atan2(jaw.x, jaw.w) - 0.5 * lifted.jaw[i]))
+        print(f"\n    lid error {math.degrees(worst_lid):.4f} deg, jaw {math.degrees(worst_jaw):.4f} deg", end=" ")
+        assert worst_lid < math.radians(0.1), worst_lid
+        assert worst_jaw < math.radians(0.1), worst_jaw
+        assert max(lifted.eyelids[:, 0]) > 0.9  # the take really closes the lid
 
 
 class UpperBodyGenerateTest(AddonTestCase):

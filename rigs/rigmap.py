@@ -18,13 +18,25 @@ from types import MappingProxyType
 from typing import Any, Final
 
 from .names import guess_roles, match_key, strip_prefix
-from .roles import AXES, AXIS_DEFAULTS, AXIS_GROUPS, ROLE_SET, ROLES, SIDES, axis_group, missing_required, side_of
+from .roles import (
+    AMOUNTS,
+    AXES,
+    AXIS_DEFAULTS,
+    AXIS_GROUPS,
+    ROLE_SET,
+    ROLES,
+    SIDES,
+    axis_group,
+    missing_required,
+    side_of,
+)
 
 FORMAT: Final = "sdt-rigmap"
 VERSION: Final = 1
 MAPS_DIR: Final = Path(__file__).resolve().parent / "maps"
 MAX_BONE_NAME: Final = 63  # bytes: Blender truncates longer bone names (MAXBONENAME - 1)
-_KEYS: Final = frozenset({"format", "version", "name", "description", "notes", "bones", "controls", "axes"})
+_KEYS: Final = frozenset({"format", "version", "name", "description", "notes", "bones", "controls", "axes",
+                          "amounts"})
 _AXIS_KEYS: Final = tuple(f"{group}{suffix}" for group in AXIS_GROUPS for suffix in ("", *(f".{s}" for s in SIDES)))
 _AXIS_KEYS += tuple(role for role in ROLES if axis_group(role) and not role.startswith("eyelid_lower"))
 _REQUIRED_KEYS: Final = ("format", "version", "name", "bones")
@@ -52,6 +64,11 @@ class RigMap:
     notes: tuple[str, ...] = ()
     source: str = "<data>"
     axes: Mapping[str, str] = field(default_factory=dict)
+    amounts: Mapping[str, float] = field(default_factory=dict)
+
+    def amount(self, channel: str) -> float:
+        """How far a fully driven ``channel`` (``roles.AMOUNTS``: eyelid, brow, jaw) moves this rig."""
+        return role_amount(self.amounts, channel)
 
     def control(self, role: str) -> str | None:
         """The bone to pose for a role: its control when the map names one, else the mapped bone (None if unmapped)."""
@@ -72,7 +89,16 @@ class RigMap:
             data["controls"] = dict(self.controls)
         if self.axes:
             data["axes"] = dict(self.axes)
+        if self.amounts:
+            data["amounts"] = dict(self.amounts)
         return data
+
+
+def role_amount(amounts: Mapping[str, float], channel: str) -> float:
+    """The map's amount for ``channel``, else the default in ``roles.AMOUNTS``."""
+    if channel not in AMOUNTS:
+        raise KeyError(f"no amount {channel!r}; amounts: {', '.join(AMOUNTS)}")
+    return float(amounts.get(channel, AMOUNTS[channel][0]))
 
 
 def role_axis(axes: Mapping[str, str], role: str) -> tuple[int, float]:
@@ -145,6 +171,24 @@ def _axes_table(data: Mapping[str, Any], source: str) -> dict[str, str]:
     return {key: table[key] for key in _AXIS_KEYS if key in table}
 
 
+def _amounts_table(data: Mapping[str, Any], source: str) -> dict[str, float]:
+    table = data.get("amounts", {})
+    if not isinstance(table, dict):
+        raise _fail(source, f"'amounts' must be an object of channel -> number, got {type(table).__name__}")
+    unknown = [key for key in table if key not in AMOUNTS]
+    if unknown:
+        raise _fail(source, f"unknown key(s) in 'amounts': {', '.join(repr(k) for k in unknown)}; allowed: "
+                            f"{', '.join(AMOUNTS)}")
+    bad = []
+    for key, value in table.items():
+        _, low, high = AMOUNTS[key]
+        if isinstance(value, bool) or not isinstance(value, int | float) or not low <= value <= high:
+            bad.append(f"{key!r}: {value!r} (a number from {low:g} to {high:g})")
+    if bad:
+        raise _fail(source, f"bad value(s) in 'amounts': {', '.join(bad)}")
+    return {key: float(table[key]) for key in AMOUNTS if key in table}
+
+
 def _check_header(data: Any, source: str) -> None:
     if not isinstance(data, dict):
         raise _fail(source, f"the top level must be a JSON object, got {type(data).__name__}")
@@ -180,9 +224,10 @@ def parse_map(data: Any, source: str = "<data>") -> RigMap:
     if not isinstance(notes, list | tuple) or not all(isinstance(note, str) for note in notes):
         raise _fail(source, "'notes' must be a string or a list of strings")
     axes = _axes_table(data, source)
+    amounts = _amounts_table(data, source)
     return RigMap(name=data["name"], description=data.get("description", ""), bones=MappingProxyType(bones),
                   controls=MappingProxyType(controls), notes=tuple(notes), source=source,
-                  axes=MappingProxyType(axes))
+                  axes=MappingProxyType(axes), amounts=MappingProxyType(amounts))
 
 
 def load_map(path: str | Path) -> RigMap:
@@ -247,6 +292,10 @@ class Detection:
         """``(axis index, sign)`` of a role from the map's ``axes`` (the defaults for the heuristic)."""
         return role_axis(self.rigmap.axes if self.rigmap is not None else {}, role)
 
+    def amount(self, channel: str) -> float:
+        """How far a fully driven channel moves the rig: the map's ``amounts`` (the defaults for the heuristic)."""
+        return role_amount(self.rigmap.amounts if self.rigmap is not None else {}, channel)
+
     def control(self, role: str) -> str | None:
         """The rig's bone to pose for a role (the map's control if any), or None when the role is not mapped."""
         if role not in self.mapped:
@@ -262,6 +311,8 @@ class Detection:
                 "notes": list(notes), "bones": dict(self.mapped)}
         if self.rigmap is not None and self.rigmap.axes:
             data["axes"] = dict(self.rigmap.axes)
+        if self.rigmap is not None and self.rigmap.amounts:
+            data["amounts"] = dict(self.rigmap.amounts)
         return parse_map(data)
 
 

@@ -71,6 +71,10 @@ AXIS_GROUPS: Final = {"jaw": ("jaw",), "eyelid": ("eyelid_upper",), "brow": ("br
                       "finger": ("index", "middle", "ring", "pinky")}
 AXIS_DEFAULTS: Final = {"jaw": "X", "eyelid": "X", "brow": "Y", "thumb": "X", "finger": "X"}
 AXES: Final = ("X", "-X", "Y", "-Y", "Z", "-Z")
+# How far a fully driven channel moves the rig (a map's optional "amounts"), with its default and allowed range:
+# eyelid: the upper lid's rotation at a full closure, in degrees; brow: the brow's slide at a full raise, as a
+# fraction of the shoulder width; jaw: a gain on the lifted jaw-opening angle.
+AMOUNTS: Final = {"eyelid": (70.0, 0.0, 180.0), "brow": (0.026, 0.0, 0.2), "jaw": (1.0, 0.0, 3.0)}
 
 
 def axis_group(role: str) -> str | None:

@@ -318,6 +318,34 @@ def test_axes_default_to_local_x_and_resolve_role_then_side_then_group(tmp_path)
         rigmap.axis("hand.L")
 
 
+@pytest.mark.parametrize(("amounts", "problem"), [
+    ([70], "'amounts' must be an object of channel -> number"),
+    ({"eyelids": 70}, "unknown key(s) in 'amounts': 'eyelids'; allowed: eyelid, brow, jaw"),
+    ({"eyelid": "70"}, "bad value(s) in 'amounts': 'eyelid': '70' (a number from 0 to 180)"),
+    ({"brow": 0.5}, "'brow': 0.5 (a number from 0 to 0.2)"),
+    ({"jaw": True}, "'jaw': True (a number from 0 to 3)"),
+])
+def test_bad_amounts_are_rejected(tmp_path, amounts, problem):
+    """'amounts' sets how far a fully driven lid, brow or jaw moves; each is a number within its range."""
+    with pytest.raises(RigMapError) as error:
+        load_map(write_map(tmp_path, minimal(amounts=amounts)))
+    assert problem in str(error.value)
+
+
+def test_amounts_default_and_round_trip(tmp_path):
+    """Without 'amounts' the defaults of roles.AMOUNTS apply; given ones survive to_json, detection and to_rigmap."""
+    plain = load_map(write_map(tmp_path, minimal()))
+    assert (plain.amount("eyelid"), plain.amount("brow"), plain.amount("jaw")) == (70.0, 0.026, 1.0)
+    rigmap = parse_map(minimal(amounts={"eyelid": 35, "jaw": 0.5}))
+    assert rigmap.amount("eyelid") == 35.0 and rigmap.amount("jaw") == 0.5 and rigmap.amount("brow") == 0.026
+    assert parse_map(rigmap.to_json()).amounts == rigmap.amounts
+    detection = match_map(rigmap, list(rigmap.bones.values()))
+    assert detection.amount("eyelid") == 35.0
+    assert detection.to_rigmap("copy").amounts == rigmap.amounts
+    with pytest.raises(KeyError, match="no amount"):
+        rigmap.amount("nose")
+
+
 def test_shipped_axes_match_the_measured_rolls():
     """The axes measured in Blender (blender_tests/test_bridge_axes.py) are the ones the shipped maps carry."""
     maps = builtin_maps()
