@@ -56,8 +56,9 @@ def script_args(argv: list[str]) -> list[str]:
 
 def parse_args(args: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="sdt-batch", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--audio", action="append", required=True, metavar="FILE",
-                        help="a speech file (wav, flac, ogg, mp3); repeat for several takes")
+    parser.add_argument("--audio", action="extend", nargs="+", required=True, metavar="FILE",
+                        help="speech files (wav, flac, ogg, mp3) or folders of them; one take per file; may be "
+                             "repeated (--audio a.wav --audio b.wav, or --audio *.wav)")
     parser.add_argument("--rig", default="default", metavar="NAME_OR_FILE",
                         help="'default' (the bundled character), an armature object in the scene, or a rig file "
                              "(.blend, .fbx, .glb, .gltf) (default: default)")
@@ -70,7 +71,8 @@ def parse_args(args: list[str]) -> argparse.Namespace:
                         help="scene to start from (with the Blender binary, the .blend before --python works too)")
     parser.add_argument("--model", default="", metavar="FILE", help="gesture model (default: the bundled model)")
     parser.add_argument("--template", default="random", metavar="SPEC",
-                        help="random (a template drawn from --seed), row:I, or blend:I:J:W (default: random)")
+                        help="random (a template drawn from --seed), row:I, blend:I:J:W, vector:FILE (a 32-d "
+                             "template, .npy or text) or normal (a draw from N(0, I) with --seed) (default: random)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the take (default: 0)")
     parser.add_argument("--fps", type=float, default=0.0, help="scene frame rate (default: the scene's)")
     parser.add_argument("--start-frame", type=int, default=1, help="frame where the speech starts (default: 1)")
@@ -88,20 +90,40 @@ def parse_args(args: list[str]) -> argparse.Namespace:
     return parser.parse_args(args)
 
 
-def _set_template(settings, spec: str, seed: int) -> None:
-    parts = spec.split(":")
+def check_template(spec: str) -> str:
+    """The spec in its canonical form (a vector file made absolute); BatchError when it is not a valid one."""
+    _module("core_path").ensure_importable()
+    from sdt_core.errors import TemplateError
+    from sdt_core.templates import TemplateChoice
+
     try:
-        if spec == "random":
-            settings.take_mode, settings.seed = "RANDOM", seed
-        elif parts[0] == "row" and len(parts) == 2:
-            settings.take_mode, settings.template_index = "TEMPLATE", int(parts[1])
-        elif parts[0] == "blend" and len(parts) == 4:
-            settings.take_mode, settings.template_index = "BLEND", int(parts[1])
-            settings.template_b, settings.blend = int(parts[2]), float(parts[3])
+        choice = TemplateChoice.parse(spec)
+    except TemplateError as exc:
+        raise BatchError(f"--template {spec!r}: {exc}") from exc
+    if choice.kind == "vector":
+        vector = Path(choice.vector_path).expanduser()
+        if not vector.is_file():
+            raise BatchError(f"--template {spec!r}: no such file {vector}")
+        return f"vector:{vector.resolve()}"
+    return str(choice)
+
+
+AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".mp3")
+
+
+def expand_audio(paths: list[str]) -> list[str]:
+    """The speech files: each path as given, a folder replaced by its audio files (sorted, not recursive)."""
+    out: list[str] = []
+    for path in paths:
+        folder = Path(path).expanduser()
+        if folder.is_dir():
+            found = sorted(str(f) for f in folder.iterdir() if f.suffix.lower() in AUDIO_SUFFIXES and f.is_file())
+            if not found:
+                raise BatchError(f"--audio {path}: the folder holds no {'/'.join(AUDIO_SUFFIXES)} files")
+            out += found
         else:
-            raise ValueError(spec)
-    except (ValueError, TypeError) as exc:
-        raise BatchError(f"--template {spec!r}: use random, row:I or blend:I:J:W") from exc
+            out.append(path)
+    return out
 
 
 def _set_fps(scene: bpy.types.Scene, fps: float) -> None:
@@ -237,7 +259,7 @@ def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: st
     obj = bpy.data.objects[armature_name]
     settings.armature = obj
     try:
-        bpy.ops.sdt.generate_gestures(armature=armature_name)
+        bpy.ops.sdt.generate_gestures(armature=armature_name, template=args.template)
     except RuntimeError as exc:  # the operator's ERROR report
         raise BatchError(str(exc).removeprefix("Error: ").strip()) from exc
     action = obj.animation_data.action if obj.animation_data else None
@@ -282,7 +304,7 @@ def _prepare(args: argparse.Namespace, work: Path) -> tuple[Path, str]:
     _set_fps(scene, args.fps)
     settings = scene.sdt
     _apply_map(settings, args.map)
-    _set_template(settings, args.template, args.seed)
+    settings.seed = args.seed
     if args.model:
         model = Path(args.model).expanduser()
         if not model.is_file():
@@ -306,6 +328,14 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out).expanduser().resolve()
     out.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix="sdt_batch_"))
+    try:
+        args.template = check_template(args.template)
+        args.audio = expand_audio(args.audio)
+    except BatchError as exc:
+        shutil.rmtree(work, ignore_errors=True)
+        print(f"sdt-batch: {exc}", file=sys.stderr)
+        _write_summary(out / SUMMARY_NAME, {"blender": bpy.app.version_string, "error": str(exc)})
+        return 2
     summary: dict = {"blender": bpy.app.version_string, "rig": args.rig, "map": args.map or "auto",
                      "model": args.model or "default", "template": args.template, "seed": args.seed,
                      "takes": [], "ok": 0, "failed": 0}

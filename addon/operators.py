@@ -75,7 +75,24 @@ def _model(context: bpy.types.Context) -> str:
     return model
 
 
-def collect_settings(context: bpy.types.Context, armature_name: str = "") -> tuple[GenerateSettings, object]:
+def _template(settings, override: str) -> tuple[str, int | None]:
+    """The template spec and seed: the panel's take, or ``override`` (any ``sdt_core.templates`` spec) when given."""
+    if not override:
+        return template_spec(settings), settings.seed if settings.take_mode == "RANDOM" else None
+    from sdt_core.errors import TemplateError
+    from sdt_core.templates import TemplateChoice
+
+    try:
+        choice = TemplateChoice.parse(override)
+    except TemplateError as exc:
+        raise SettingsError(str(exc)) from exc
+    if choice.kind == "vector" and not Path(bpy.path.abspath(choice.vector_path)).is_file():
+        raise SettingsError(f"template vector file not found: {choice.vector_path}")
+    return str(choice), settings.seed if choice.kind in ("random", "normal") else None
+
+
+def collect_settings(context: bpy.types.Context, armature_name: str = "",
+                     template: str = "") -> tuple[GenerateSettings, object]:
     """Check the scene and build the settings plus the rig map; raises SettingsError / BridgeError for the user."""
     obj = _target_armature(context, armature_name)
     settings = get_scene_settings(context.scene)
@@ -90,11 +107,11 @@ def collect_settings(context: bpy.types.Context, armature_name: str = "") -> tup
         raise SettingsError(f"armature {obj.name!r} lacks required bones for: {', '.join(rigmap.missing_required)}"
                             f" (rig map {rigmap.name!r})")
     audio, add_sound = _audio(context)
+    spec, seed = _template(settings, template)
     prefs = get_preferences(context)
     render = context.scene.render
     gen = GenerateSettings(audio=audio, add_sound=add_sound, armature=obj.name, model=_model(context),
-                           template=template_spec(settings),
-                           seed=settings.seed if settings.take_mode == "RANDOM" else None,
+                           template=spec, seed=seed,
                            strength=settings.strength, smoothing=settings.smoothing,
                            start_frame=settings.start_frame, fps=render.fps / render.fps_base,
                            action_name=settings.action_name,
@@ -167,6 +184,10 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
     armature: bpy.props.StringProperty(
         name="Armature", default="", options={"HIDDEN", "SKIP_SAVE"},
         description="Name of the armature object; empty: the panel's armature, then the active object")
+    template: bpy.props.StringProperty(
+        name="Template", default="", options={"HIDDEN", "SKIP_SAVE"},
+        description="A template spec instead of the panel's take, for scripts and the batch: random, row:I, "
+                    "blend:I:J:W, vector:FILE or normal (random and normal use the panel's seed)")
 
     _timer = None
     _job: runner.Job | None = None
@@ -175,7 +196,7 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
 
     def _prepare(self, context: bpy.types.Context) -> bool:
         try:
-            self._settings, self._rigmap = collect_settings(context, self.armature)
+            self._settings, self._rigmap = collect_settings(context, self.armature, self.template)
             obj = bpy.data.objects[self._settings.armature]
             rig = bridge.measure_rig(obj, self._rigmap).to_dict()
         except (SettingsError, bridge.BridgeError) as exc:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -100,6 +101,27 @@ class BatchTest(BlenderTestCase):
         self.assertEqual(proc.returncode, 2, proc.stdout + proc.stderr)
         self.assertIn("no_such_map", proc.stderr)
         self.assertIn("mixamo", proc.stderr)  # the built-in maps are listed
+
+    def test_a_folder_of_audio_and_an_explicit_template_vector(self):
+        """--audio FOLDER takes its audio files (sorted); --template vector:FILE gives every take that template."""
+        import numpy as np
+
+        folder = self.out / "speech"
+        folder.mkdir()
+        for name in ("b.wav", "a.wav"):
+            shutil.copyfile(SPEECH[0], folder / name)
+        (folder / "notes.txt").write_text("not audio")
+        vector = self.out / "style.npy"
+        np.save(vector, np.linspace(-1.0, 1.0, 32).astype(np.float32))
+        proc = run_batch(["--audio", str(folder), "--out", str(self.out / "takes"), "--template", f"vector:{vector}"])
+        self.assertEqual(proc.returncode, 0, proc.stdout + proc.stderr)
+        summary = json.loads((self.out / "takes" / "summary.json").read_text())
+        self.assertEqual([t["name"] for t in summary["takes"]], ["a", "b"])
+        self.assertEqual(summary["template"], f"vector:{vector.resolve()}")
+        self.assertEqual([t["action"] for t in summary["takes"]], ["a vector style", "b vector style"])
+        proc = run_batch(["--audio", str(SPEECH[0]), "--out", str(self.out), "--template", "vector:/no/such.npy"])
+        self.assertEqual(proc.returncode, 2, proc.stdout + proc.stderr)
+        self.assertIn("/no/such.npy", proc.stderr)
 
     def test_blenders_own_usd_writer_where_it_exists(self):
         args = ["--audio", str(SPEECH[0]), "--map", "default", "--out", str(self.out),  # a built-in map by name
