@@ -25,7 +25,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .core_path import ADDON_DIR, source_repo
+from .core_path import ADDON_DIR, ensure_importable, source_repo
 
 log = logging.getLogger(__name__)
 
@@ -341,9 +341,13 @@ def usd_in_process_available() -> bool:
     """True when this Python can import the USD bindings (``pxr``: usd-core, or the one Blender 4+ ships)."""
     if os.environ.get(ENV_FORCE_SUBPROCESS) == "1":
         return False
+    ensure_importable()
+    from sdt_core.errors import SdtError
+    from sdt_core.usdskel.writer import import_pxr  # sets how USD writes new files before pxr starts
+
     try:
-        from pxr import Usd, UsdSkel  # noqa: F401
-    except ImportError:
+        import_pxr()
+    except SdtError:
         return False
     return True
 

@@ -34,7 +34,13 @@ DEFAULT_ANIMATION = "Anim"
 
 
 def import_pxr() -> SimpleNamespace:
-    """The pxr modules the writer and readback use, or an :class:`SdtError` saying how to get them."""
+    """The pxr modules the writer and readback use, or an :class:`SdtError` saying how to get them.
+
+    New .usdc files are written as crate 0.9 from the start (``USD_WRITE_NEW_USDC_FILES_AS_VERSION``, read when
+    USD starts): SpatialAudio's ``timecode`` attributes need it, and USD would otherwise print a warning while it
+    upgrades each file from 0.8. A value the user set is kept.
+    """
+    os.environ.setdefault("USD_WRITE_NEW_USDC_FILES_AS_VERSION", "0.9.0")
     try:
         from pxr import Gf, Sdf, Usd, UsdGeom, UsdMedia, UsdSkel, UsdUtils, Vt
     except ImportError as exc:
