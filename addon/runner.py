@@ -31,6 +31,7 @@ log = logging.getLogger(__name__)
 
 ENV_PYTHON = "SDT_PYTHON"
 ENV_FORCE_SUBPROCESS = "SDT_FORCE_SUBPROCESS"  # "1": never run in-process (tests of the subprocess path)
+ENV_ONESHOT = "SDT_WORKER_ONESHOT"  # "1": a fresh worker process per request, no warm worker (core_server)
 _CHECK = "import sdt_core, torch"
 
 
@@ -260,12 +261,23 @@ def _read_stderr(proc: subprocess.Popen, stderr: deque) -> None:
             stderr.append(line.rstrip())
 
 
-def start_subprocess(request: Request | UsdRequest, python: str, request_path: Path) -> Job:
-    request_path.write_text(json.dumps(asdict(request)))
+def worker_env() -> dict[str, str]:
+    """The worker's environment: this one, plus the source checkout on PYTHONPATH when the add-on runs from one."""
     env = dict(os.environ)
     repo = source_repo()
     if repo is not None:  # a source checkout: the worker imports the same sdt_core as the add-on
         env["PYTHONPATH"] = os.pathsep.join(p for p in (str(repo), env.get("PYTHONPATH", "")) if p)
+    return env
+
+
+def worker_cwd() -> str | None:
+    return _worker_cwd()
+
+
+def start_subprocess(request: Request | UsdRequest, python: str, request_path: Path) -> Job:
+    """A one-shot worker process for ``request`` (``python -m sdt_core worker REQUEST.json``)."""
+    request_path.write_text(json.dumps(asdict(request)))
+    env = worker_env()
     try:
         proc = subprocess.Popen([python, "-m", "sdt_core", "worker", str(request_path)], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True, env=env,
@@ -334,7 +346,18 @@ def start(request: Request, work_dir: Path, python_preference: str = "") -> Job:
         return start_in_process(request)
     python = find_core_python(python_preference)
     log.debug("core Python: %s", python)
-    return start_subprocess(request, python, work_dir / "request.json")
+    return _start_worker(request, python, work_dir / "request.json")
+
+
+def _start_worker(request: Request | UsdRequest, python: str, request_path: Path) -> Job:
+    """The warm worker of ``python`` when it is free (``core_server``), else a one-shot worker process."""
+    if os.environ.get(ENV_ONESHOT) != "1":
+        from . import core_server
+
+        job = core_server.submit(request, python)
+        if job is not None:
+            return job
+    return start_subprocess(request, python, request_path)
 
 
 def usd_in_process_available() -> bool:
@@ -366,7 +389,7 @@ def write_usd(scene, output: Path, work_dir: Path, python_preference: str = "", 
     python = find_core_python(python_preference)
     scene_path = work_dir / "scene.npz"
     scene.save(scene_path)
-    job = start_subprocess(UsdRequest(scene=str(scene_path), output=str(output)), python, work_dir / "usd.json")
+    job = _start_worker(UsdRequest(scene=str(scene_path), output=str(output)), python, work_dir / "usd.json")
     job.wait(timeout=timeout)
     if job.error is not None or job.result is None:
         raise RunnerError(f"USD export failed: {job.error}")

@@ -43,7 +43,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import addon  # noqa: E402  (after the path: the add-on package lives in the repository)
-from addon import compat, operators  # noqa: E402
+from addon import compat, core_server, operators  # noqa: E402
 
 RESULT = Path(sys.argv[sys.argv.index("--") + 1]) if "--" in sys.argv[:-1] else None
 CHARACTER = REPO / "rigs" / "default_character.blend"
@@ -345,7 +345,13 @@ def steps():
           f"{len(OBS.progress)} distinct updates, values {values} of 0..{compat.progress_scale()}, stages {stages}")
     check("progress never goes backwards", values == sorted(values), f"values {values}")
     check("status text cleared at the end", bool(OBS.status) and OBS.status[-1] is None, f"last {OBS.status[-1:]}")
-    check("worker process gone after the run", job._proc is None or job._proc.poll() is not None)
+    if job.mode == "subprocess (warm)":  # the warm worker stays for the next take, idle
+        server = core_server.servers().get(job._proc.args[0]) if job._proc is not None else None
+        check("the warm worker is idle and ready for the next take after the run",
+              server is not None and server.alive and not server.busy and server.proc is job._proc,
+              f"pid {job._proc.pid if job._proc is not None else None}")
+    else:
+        check("worker process gone after the run", job._proc is None or job._proc.poll() is not None)
     check("work folder removed", OBS.work_dir is not None and not Path(OBS.work_dir).exists()
           and OBS.work_dir_after is None and OBS.timer_after is None, str(OBS.work_dir))
     yield 0.3
@@ -372,7 +378,9 @@ def steps():
     check("undo again: back to the scene before the run", snapshot() == base, _diff(base, snapshot()))
     yield 1.5  # the first redraws after an undo rebuild the draw caches (slow in Xvfb's software GL)
 
-    # (3) Esc while the worker runs
+    # (3) Esc while the worker runs. A warm worker finishes a 4 s clip in a fraction of a second, so this run starts
+    # from a cold one (as the first take of a session does): Esc lands while it loads torch and the model.
+    core_server.close_all()
     out, _ = _invoke()
     if not check("second run: invoke returns RUNNING_MODAL", out == {"RUNNING_MODAL"}, str(out)):
         return

@@ -8,12 +8,19 @@ lifted tracks beside it (``<take>.lifted.npz``). The process exits 0 on success,
 A request ``{"task": "write_usd", "scene": "<scene.npz>", "output": "<file.usd>"}`` writes a skeleton scene saved
 by the add-on (``sdt_core.usdskel.SkelScene``) as UsdSkel instead, with the same replies; the result is the USD
 file (see docs/usd_export.md). A request without ``task``, or with ``"task": "generate"``, is a generation.
+
+``python -m sdt_core worker --serve`` keeps one process warm for many requests (the add-on's runner uses it, so
+torch and the model load once per Blender session, not once per take): each line on stdin is a request object
+with an ``"id"``, each reply line carries that id, and a request ends with its ``result`` or ``error`` line. A
+failed request does not end the process; end of input, or ``--idle-exit`` seconds without a request, does.
 """
 
 from __future__ import annotations
 
 import json
 import sys
+import threading
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -73,6 +80,11 @@ def read_request(path: str | Path) -> WorkerRequest | UsdRequest:
         data = json.loads(Path(path).read_text())
     except (OSError, ValueError) as exc:
         raise SdtError(f"cannot read worker request {path}: {exc}") from exc
+    return parse_request(data, path)
+
+
+def parse_request(data: Any, path: str | Path) -> WorkerRequest | UsdRequest:
+    """A decoded request object (``path`` names it in errors)."""
     if not isinstance(data, dict):
         raise SdtError(f"bad worker request {path}: expected a JSON object, got {type(data).__name__}")
     data = dict(data)
@@ -94,6 +106,23 @@ def _emit_progress(stage: str, done: int, total: int) -> None:
     _emit(stage=stage, progress=[done, total])
 
 
+_MODELS: dict[tuple[str, int, int], Any] = {}  # (path, mtime, size) -> model, for the warm worker
+
+
+def _cached_model(path: Path, load: Callable[[Path], Any]) -> Any:
+    """The model in ``path``, loaded once while the file is unchanged (the last two kept)."""
+    try:
+        stat = Path(path).stat()
+    except OSError:
+        return load(path)  # load_model names the missing file
+    key = (str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size)
+    if key not in _MODELS:
+        while len(_MODELS) >= 2:
+            _MODELS.pop(next(iter(_MODELS)))
+        _MODELS[key] = load(path)
+    return _MODELS[key]
+
+
 def run_request(request: WorkerRequest, progress: Callable[[str, int, int], None] = _emit_progress) -> Path:
     """Generate (and lift) as asked; returns the take file written.
 
@@ -108,7 +137,7 @@ def run_request(request: WorkerRequest, progress: Callable[[str, int, int], None
 
     model_file = resolve_model_path(request.model or None)
     progress("loading model", 0, 1)
-    model = load_model(model_file)
+    model = _cached_model(model_file, load_model)
     take = generate_take(model, request.audio, template=TemplateChoice.parse(request.template), seed=request.seed,
                          model_id=model_id(model_file),
                          progress=lambda done, total: progress("generating", done, total))
@@ -137,16 +166,74 @@ def write_usd_request(scene_path: str | Path, output: str | Path,
     return out
 
 
+def handle(request: WorkerRequest | UsdRequest,
+           progress: Callable[[str, int, int], None] = _emit_progress) -> Path:
+    """Do what a request asks: a generation or a USD write; returns the file written."""
+    if isinstance(request, UsdRequest):
+        return write_usd_request(request.scene, request.output, progress)
+    return run_request(request, progress)
+
+
+class _IdleExit:
+    """Ends the process after ``seconds`` without a request (0: never); ``touch`` restarts the count."""
+
+    def __init__(self, seconds: float) -> None:
+        self.seconds = seconds
+        self._timer: threading.Timer | None = None
+
+    def touch(self, busy: bool) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+            self._timer = None
+        if self.seconds > 0 and not busy:
+            import os
+
+            self._timer = threading.Timer(self.seconds, lambda: os._exit(0))
+            self._timer.daemon = True
+            self._timer.start()
+
+
+def serve(lines=None, idle_exit: float = 0.0) -> int:
+    """Answer request lines (see the module docstring) until the input ends; returns 0."""
+    idle = _IdleExit(idle_exit)
+    idle.touch(busy=False)
+    for line in lines if lines is not None else sys.stdin:
+        if not line.strip():
+            continue
+        idle.touch(busy=True)
+        request_id = None
+        try:
+            data = json.loads(line)
+            request_id = data.pop("id", None) if isinstance(data, dict) else None
+            request = parse_request(data, f"request {request_id}")
+            out = handle(request, lambda stage, done, total, i=request_id: _emit(id=i, stage=stage,
+                                                                                  progress=[done, total]))
+            _emit(id=request_id, result=str(out))
+        except SdtError as exc:
+            _emit(id=request_id, error=str(exc))
+        except ValueError as exc:  # not JSON
+            _emit(id=request_id, error=f"bad request line: {exc}")
+        except Exception as exc:  # keep serving; the traceback goes to stderr for the crash report
+            traceback.print_exc()
+            _emit(id=request_id, error=f"the core failed: {type(exc).__name__}: {exc}")
+        idle.touch(busy=False)
+    return 0
+
+
 def main(argv: list[str]) -> int:
+    if argv[:1] == ["--serve"]:
+        idle = 0.0
+        if argv[1:2] == ["--idle-exit"] and len(argv) == 3 and argv[2].replace(".", "", 1).isdigit():
+            idle = float(argv[2])
+        elif len(argv) != 1:
+            _emit(error="usage: python -m sdt_core worker --serve [--idle-exit SECONDS]")
+            return 2
+        return serve(idle_exit=idle)
     if len(argv) != 1:
-        _emit(error="usage: python -m sdt_core worker REQUEST.json")
+        _emit(error="usage: python -m sdt_core worker REQUEST.json | --serve [--idle-exit SECONDS]")
         return 2
     try:
-        request = read_request(argv[0])
-        if isinstance(request, UsdRequest):
-            out = write_usd_request(request.scene, request.output)
-        else:
-            out = run_request(request)
+        out = handle(read_request(argv[0]))
     except SdtError as exc:
         _emit(error=str(exc))
         return 2
