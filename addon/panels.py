@@ -32,9 +32,13 @@ class SDT_PT_generate(bpy.types.Panel):
 
     def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
+        layout.use_property_split = True  # labels in their own column: readable at the sidebar's default width
+        layout.use_property_decorate = False
         settings = get_scene_settings(context.scene)
         col = layout.column()
-        col.prop(settings, "audio_source", expand=True)
+        row = col.row()
+        row.use_property_split = False  # an expanded enum reads best across the whole width
+        row.prop(settings, "audio_source", expand=True)
         if settings.audio_source == "FILE":
             col.prop(settings, "audio_path")
         elif context.scene.sequence_editor is not None:
@@ -45,7 +49,9 @@ class SDT_PT_generate(bpy.types.Panel):
         col.prop(settings, "armature")
         col.prop(settings, "model_path")
         box = layout.box()
-        box.prop(settings, "take_mode", expand=True)
+        row = box.row()
+        row.use_property_split = False
+        row.prop(settings, "take_mode", expand=True)
         if settings.take_mode == "RANDOM":
             box.prop(settings, "seed")
         else:
@@ -54,10 +60,10 @@ class SDT_PT_generate(bpy.types.Panel):
             box.prop(settings, "template_b")
             box.prop(settings, "blend", slider=True)
         col = layout.column()
-        col.prop(settings, "strength")
+        col.prop(settings, "strength", text="Strength")
         col.prop(settings, "smoothing", slider=True)
         col.prop(settings, "start_frame")
-        col.prop(settings, "action_name")
+        col.prop(settings, "action_name", text="Action")
         layout.operator("sdt.generate_gestures", icon="PLAY_SOUND")
         layout.operator("sdt.export_usd", icon="EXPORT")
 
@@ -72,6 +78,8 @@ class SDT_PT_rig(bpy.types.Panel):
 
     def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
         settings = get_scene_settings(context.scene)
         layout.prop(settings, "rigmap_mode")
         if settings.rigmap_mode == "BUILTIN":
