@@ -157,28 +157,32 @@ def _role_table(data: Mapping[str, Any], key: str, source: str) -> dict[str, str
     return {role: table[role] for role in ROLES if role in table}
 
 
-def _axes_table(data: Mapping[str, Any], source: str) -> dict[str, str]:
-    table = data.get("axes", {})
+def _keyed_table(data: Mapping[str, Any], source: str, name: str, what: str, allowed: Iterable[str],
+                 allowed_text: str) -> dict[str, Any]:
+    """The optional object ``data[name]`` (empty if absent), after checking it is an object of allowed keys."""
+    table = data.get(name, {})
     if not isinstance(table, dict):
-        raise _fail(source, f"'axes' must be an object of group -> axis, got {type(table).__name__}")
-    unknown = [key for key in table if key not in _AXIS_KEYS]
+        raise _fail(source, f"{name!r} must be an object of {what}, got {type(table).__name__}")
+    allowed = set(allowed)
+    unknown = [key for key in table if key not in allowed]
     if unknown:
-        raise _fail(source, f"unknown key(s) in 'axes': {', '.join(repr(k) for k in unknown)}; allowed: "
-                            f"{', '.join(AXIS_GROUPS)}, each optionally with .L or .R, or one of their roles")
+        raise _fail(source, f"unknown key(s) in {name!r}: {', '.join(repr(k) for k in unknown)}; "
+                                     f"allowed: {allowed_text}")
+    return table
+
+
+def _axes_table(data: Mapping[str, Any], source: str) -> dict[str, str]:
+    table = _keyed_table(data, source, "axes", "group -> axis", _AXIS_KEYS,
+                         f"{', '.join(AXIS_GROUPS)}, each optionally with .L or .R, or one of their roles")
     bad = [f"{key!r}: {value!r}" for key, value in table.items() if value not in AXES]
     if bad:
-        raise _fail(source, f"bad axis value(s) in 'axes': {', '.join(bad)}; an axis is one of {', '.join(AXES)}")
+        raise _fail(source, f"bad axis value(s) in 'axes': {', '.join(bad)}; an axis is one of "
+                                     f"{', '.join(AXES)}")
     return {key: table[key] for key in _AXIS_KEYS if key in table}
 
 
 def _amounts_table(data: Mapping[str, Any], source: str) -> dict[str, float]:
-    table = data.get("amounts", {})
-    if not isinstance(table, dict):
-        raise _fail(source, f"'amounts' must be an object of channel -> number, got {type(table).__name__}")
-    unknown = [key for key in table if key not in AMOUNTS]
-    if unknown:
-        raise _fail(source, f"unknown key(s) in 'amounts': {', '.join(repr(k) for k in unknown)}; allowed: "
-                            f"{', '.join(AMOUNTS)}")
+    table = _keyed_table(data, source, "amounts", "channel -> number", AMOUNTS, ", ".join(AMOUNTS))
     bad = []
     for key, value in table.items():
         _, low, high = AMOUNTS[key]

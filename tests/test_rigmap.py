@@ -289,17 +289,23 @@ def test_malformed_files_are_rejected(tmp_path, content, problem):
     assert str(path) in str(error.value) and problem in str(error.value)
 
 
-@pytest.mark.parametrize(("axes", "problem"), [
-    ([1], "'axes' must be an object of group -> axis"),
-    ({"fingers": "X"}, "unknown key(s) in 'axes': 'fingers'; allowed: jaw, eyelid, brow, thumb, finger"),
-    ({"hand.L": "X"}, "unknown key(s) in 'axes': 'hand.L'"),
-    ({"jaw": "x"}, "bad axis value(s) in 'axes': 'jaw': 'x'; an axis is one of X, -X, Y, -Y, Z, -Z"),
-    ({"finger.L": "+Z"}, "'finger.L': '+Z'"),
+@pytest.mark.parametrize(("key", "table", "problem"), [
+    ("axes", [1], "'axes' must be an object of group -> axis"),
+    ("axes", {"fingers": "X"}, "unknown key(s) in 'axes': 'fingers'; allowed: jaw, eyelid, brow, thumb, finger"),
+    ("axes", {"hand.L": "X"}, "unknown key(s) in 'axes': 'hand.L'"),
+    ("axes", {"jaw": "x"}, "bad axis value(s) in 'axes': 'jaw': 'x'; an axis is one of X, -X, Y, -Y, Z, -Z"),
+    ("axes", {"finger.L": "+Z"}, "'finger.L': '+Z'"),
+    ("amounts", [70], "'amounts' must be an object of channel -> number"),
+    ("amounts", {"eyelids": 70}, "unknown key(s) in 'amounts': 'eyelids'; allowed: eyelid, brow, jaw"),
+    ("amounts", {"eyelid": "70"}, "bad value(s) in 'amounts': 'eyelid': '70' (a number from 0 to 180)"),
+    ("amounts", {"brow": 0.5}, "'brow': 0.5 (a number from 0 to 0.2)"),
+    ("amounts", {"jaw": True}, "'jaw': True (a number from 0 to 3)"),
 ])
-def test_bad_axes_are_rejected(tmp_path, axes, problem):
-    """'axes' must map axis groups (optionally per side, or one role) to one of the six signed axes."""
+def test_bad_axes_and_amounts_are_rejected(tmp_path, key, table, problem):
+    """'axes' maps axis groups (optionally per side, or one role) to one of the six signed axes; 'amounts' sets
+    how far a fully driven lid, brow or jaw moves, each a number within its range."""
     with pytest.raises(RigMapError) as error:
-        load_map(write_map(tmp_path, minimal(axes=axes)))
+        load_map(write_map(tmp_path, minimal(**{key: table})))
     assert problem in str(error.value)
 
 
@@ -316,20 +322,6 @@ def test_axes_default_to_local_x_and_resolve_role_then_side_then_group(tmp_path)
     assert match_map(rigmap, ["x"]).axis("jaw") == (0, -1.0)
     with pytest.raises(KeyError, match="no rotation axis group"):
         rigmap.axis("hand.L")
-
-
-@pytest.mark.parametrize(("amounts", "problem"), [
-    ([70], "'amounts' must be an object of channel -> number"),
-    ({"eyelids": 70}, "unknown key(s) in 'amounts': 'eyelids'; allowed: eyelid, brow, jaw"),
-    ({"eyelid": "70"}, "bad value(s) in 'amounts': 'eyelid': '70' (a number from 0 to 180)"),
-    ({"brow": 0.5}, "'brow': 0.5 (a number from 0 to 0.2)"),
-    ({"jaw": True}, "'jaw': True (a number from 0 to 3)"),
-])
-def test_bad_amounts_are_rejected(tmp_path, amounts, problem):
-    """'amounts' sets how far a fully driven lid, brow or jaw moves; each is a number within its range."""
-    with pytest.raises(RigMapError) as error:
-        load_map(write_map(tmp_path, minimal(amounts=amounts)))
-    assert problem in str(error.value)
 
 
 def test_amounts_default_and_round_trip(tmp_path):
