@@ -53,10 +53,7 @@ class WorkerRequest:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str | Path) -> WorkerRequest:
-        unknown = sorted(set(data) - set(cls.__dataclass_fields__))
-        if unknown or "audio" not in data or "output" not in data:
-            raise SdtError(f"bad worker request {where}: unknown keys {unknown}, or 'audio'/'output' missing")
-        return cls(**data)
+        return _from_dict(cls, data, where, "worker request", ("audio", "output"))
 
 
 @dataclass(frozen=True)
@@ -68,10 +65,16 @@ class UsdRequest:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str | Path) -> UsdRequest:
-        unknown = sorted(set(data) - set(cls.__dataclass_fields__))
-        if unknown or "scene" not in data or "output" not in data:
-            raise SdtError(f"bad write_usd request {where}: unknown keys {unknown}, or 'scene'/'output' missing")
-        return cls(**data)
+        return _from_dict(cls, data, where, "write_usd request", ("scene", "output"))
+
+
+def _from_dict(cls, data: dict[str, Any], where: str | Path, what: str, required: tuple[str, ...]):
+    """``cls(**data)`` when ``data`` has every required key and no other than the dataclass's fields."""
+    unknown = sorted(set(data) - set(cls.__dataclass_fields__))
+    if unknown or any(key not in data for key in required):
+        missing = "/".join(f"'{key}'" for key in required)
+        raise SdtError(f"bad {what} {where}: unknown keys {unknown}, or {missing} missing")
+    return cls(**data)
 
 
 def read_request(path: str | Path) -> WorkerRequest | UsdRequest:
