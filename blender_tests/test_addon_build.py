@@ -17,7 +17,8 @@ from helpers import REPO, BlenderTestCase
 
 ADDON_FILES = ("__init__.py", "blender_manifest.toml", "bridge.py", "compat.py", "core_path.py", "operators.py",
                "panels.py", "preferences.py", "properties.py", "registration.py", "runner.py", "batch.py",
-               "skel_extract.py", "usd_export.py", "usd_operator.py")
+               "skel_extract.py", "usd_export.py", "usd_operator.py", "core_server.py", "numpy_provider.py",
+               "direct_pose.py", "keying.py", "rig_access.py")
 SPEECH = REPO.parent / "shared" / "fixtures" / "speech" / "arctic" / "arctic_a0007.wav"
 
 
