@@ -84,6 +84,8 @@ def parse_args(args: list[str]) -> argparse.Namespace:
     parser.add_argument("--copy-audio", action="store_true",
                         help="copy each speech file into OUT and reference the copy from the .usd (self-contained)")
     parser.add_argument("--blend", action="store_true", help="write OUT/<audio stem>.blend")
+    parser.add_argument("--takes", action="store_true",
+                        help="keep each take's 2-D keypoints as OUT/<audio stem>.take.npz (docs/take_format.md)")
     parser.add_argument("--fail-fast", action="store_true", help="stop at the first failed file")
     parser.add_argument("--python", default="", metavar="PYTHON",
                         help="the core's Python for a Blender without torch (default: discovered)")
@@ -259,7 +261,8 @@ def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: st
     obj = bpy.data.objects[armature_name]
     settings.armature = obj
     try:
-        bpy.ops.sdt.generate_gestures(armature=armature_name, template=args.template)
+        take = str(out / f"{stem}.take.npz") if args.takes else ""
+        bpy.ops.sdt.generate_gestures(armature=armature_name, template=args.template, save_take=take)
     except RuntimeError as exc:  # the operator's ERROR report
         raise BatchError(str(exc).removeprefix("Error: ").strip()) from exc
     action = obj.animation_data.action if obj.animation_data else None
@@ -267,6 +270,8 @@ def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: st
         raise BatchError("the generator made no action")
     start, end = (round(v) for v in action.frame_range)
     entry: dict = {"action": action.name, "frames": [start, end], "outputs": {}}
+    if args.takes:
+        entry["outputs"]["take"] = str(out / f"{stem}.take.npz")
     if args.usd:
         usd_export = _module("usd_export")
         target = out / f"{stem}.usd"

@@ -174,6 +174,18 @@ def _request(settings: GenerateSettings, rig: dict, work_dir: Path) -> runner.Re
                           smoothing=settings.smoothing, strength=settings.strength)
 
 
+def _copy_atomic(source: Path, target: Path) -> Path:
+    """Copy ``source`` to ``target`` through a temporary file beside it (never half a file at ``target``)."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_name(f".{target.name}.tmp")
+    try:
+        shutil.copyfile(source, tmp)
+        tmp.replace(target)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return target
+
+
 class SDT_OT_generate_gestures(bpy.types.Operator):
     """Generate gestures from the speech audio and bake them onto the armature as a new action"""
 
@@ -184,6 +196,9 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
     armature: bpy.props.StringProperty(
         name="Armature", default="", options={"HIDDEN", "SKIP_SAVE"},
         description="Name of the armature object; empty: the panel's armature, then the active object")
+    save_take: bpy.props.StringProperty(
+        name="Save take", default="", options={"HIDDEN", "SKIP_SAVE"}, subtype="FILE_PATH",
+        description="Also keep the generated take (2-D keypoints, docs/take_format.md) at this .npz path")
     template: bpy.props.StringProperty(
         name="Template", default="", options={"HIDDEN", "SKIP_SAVE"},
         description="A template spec instead of the panel's take, for scripts and the batch: random, row:I, "
@@ -230,14 +245,25 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
             if job.error is not None or job.result is None:
                 self.report({"ERROR"}, f"generation failed: {job.error}")
                 return {"CANCELLED"}
+            saved = None
+            if self.save_take:
+                try:
+                    saved = _copy_atomic(Path(job.result), Path(bpy.path.abspath(self.save_take)))
+                except OSError as exc:
+                    self.report({"ERROR"}, f"cannot save the take to {self.save_take}: {exc}")
+                    return {"CANCELLED"}
             try:
                 action = finish(context, self._settings, self._rigmap, job.result)
             except bridge.BridgeError as exc:
+                if saved is not None:
+                    saved.unlink(missing_ok=True)
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
             except Exception as exc:
                 from sdt_core.errors import SdtError
 
+                if saved is not None:
+                    saved.unlink(missing_ok=True)
                 if not isinstance(exc, SdtError):
                     raise
                 self.report({"ERROR"}, str(exc))

@@ -37,6 +37,7 @@ class BatchTest(BlenderTestCase):
     def setUp(self) -> None:
         super().setUp()
         self.out = Path(tempfile.mkdtemp(prefix="sdt_batch_test_"))
+        self.addCleanup(shutil.rmtree, self.out, True)
 
     def summary(self) -> dict:
         return json.loads((self.out / "summary.json").read_text())
@@ -46,7 +47,7 @@ class BatchTest(BlenderTestCase):
         bad.write_text("this is not a wav file")
         proc = run_batch(["--audio", str(SPEECH[0]), "--audio", str(bad), "--audio", str(SPEECH[1]),
                           "--rig", "default", "--out", str(self.out), "--fps", "24", "--template", "row:3",
-                          "--usd", "--blend", "--copy-audio"])
+                          "--usd", "--blend", "--copy-audio", "--takes"])
         self.assertEqual(proc.returncode, 1, proc.stdout + proc.stderr)
         self.assertIn("not_audio.wav", proc.stderr)
         summary = self.summary()
@@ -66,6 +67,12 @@ class BatchTest(BlenderTestCase):
             info = inspect_usd(usd, frames=(take["frames"][0], take["frames"][1]))
             self.assertFalse(info["compliance"]["failed_checks"] or info["compliance"]["errors"], info["compliance"])
             self.assertEqual(info["fps"], 24.0)
+            from sdt_core.takefile import load_take
+
+            kept = load_take(take["outputs"]["take"])  # --takes: the 2-D keypoints at 15 fps, for research
+            self.assertEqual(kept.keypoints.shape[1:], (121, 2))
+            self.assertAlmostEqual(len(kept.keypoints) / kept.fps, seconds, delta=0.2)
+            self.assertEqual(kept.template_info["spec"], "row:3")
             copied = Path(info["audio"]["resolved"])  # --copy-audio: the sound travels with the .usd
             self.assertEqual(copied.parent, self.out)
             self.assertEqual(copied.read_bytes(), audio.read_bytes())

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import subprocess
 import tempfile
 import unittest
@@ -81,6 +82,7 @@ class UsdExportTest(BlenderTestCase):
         strip = compat.sequencer_strips(scene).new_sound("speech", str(AUDIO), 1, 1)
         self.assertIsNotNone(strip)
         self.tmp = Path(tempfile.mkdtemp(prefix="sdt_usd_test_"))
+        self.addCleanup(shutil.rmtree, self.tmp, True)
 
     def _evaluated(self, frames=FRAMES) -> dict:
         out = {}
