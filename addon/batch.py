@@ -289,9 +289,10 @@ def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: st
 
 
 def _write_summary(path: Path, summary: dict) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    tmp.replace(path)
+    _module("core_path").ensure_importable()
+    from sdt_core.fileio import atomic_write
+
+    atomic_write(path, lambda f: f.write((json.dumps(summary, indent=2) + "\n").encode()))
 
 
 def _prepare(args: argparse.Namespace, work: Path) -> tuple[Path, str]:

@@ -42,8 +42,9 @@ class CoreServer:
         self._job: runner.Job | None = None
         self._id = 0
         self._stderr: deque = deque(maxlen=20)
-        for target in (self._read_stdout, self._read_stderr):
-            threading.Thread(target=target, name="sdt-core-server", daemon=True).start()
+        threading.Thread(target=self._read_stdout, name="sdt-core-server", daemon=True).start()
+        threading.Thread(target=runner.read_stderr, args=(self.proc, self._stderr), name="sdt-core-server-err",
+                         daemon=True).start()
 
     @property
     def alive(self) -> bool:
@@ -97,12 +98,6 @@ class CoreServer:
             job, self._job = self._job, None
         if job is not None:  # it died (or was cancelled) during a request: the job reports it
             job._queue.put({"_exit": code})
-
-    def _read_stderr(self) -> None:
-        assert self.proc.stderr is not None
-        for line in self.proc.stderr:
-            if line.strip():
-                self._stderr.append(line.rstrip())
 
     def close(self) -> None:
         """Let the worker finish (end of its input), then make sure it has gone."""

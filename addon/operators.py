@@ -175,15 +175,11 @@ def _request(settings: GenerateSettings, rig: dict, work_dir: Path) -> runner.Re
 
 
 def _copy_atomic(source: Path, target: Path) -> Path:
-    """Copy ``source`` to ``target`` through a temporary file beside it (never half a file at ``target``)."""
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(f".{target.name}.tmp")
-    try:
-        shutil.copyfile(source, tmp)
-        tmp.replace(target)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return target
+    """Copy ``source`` to ``target`` without ever leaving half a file there (``sdt_core.fileio.atomic_write``)."""
+    from sdt_core.fileio import atomic_write
+
+    with source.open("rb") as f:
+        return atomic_write(target, lambda out: shutil.copyfileobj(f, out))
 
 
 class SDT_OT_generate_gestures(bpy.types.Operator):
@@ -253,17 +249,18 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
                     self.report({"ERROR"}, f"cannot save the take to {self.save_take}: {exc}")
                     return {"CANCELLED"}
             try:
-                action = finish(context, self._settings, self._rigmap, job.result)
+                try:
+                    action = finish(context, self._settings, self._rigmap, job.result)
+                except BaseException:
+                    if saved is not None:  # a failed run leaves no take behind either
+                        saved.unlink(missing_ok=True)
+                    raise
             except bridge.BridgeError as exc:
-                if saved is not None:
-                    saved.unlink(missing_ok=True)
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
             except Exception as exc:
                 from sdt_core.errors import SdtError
 
-                if saved is not None:
-                    saved.unlink(missing_ok=True)
                 if not isinstance(exc, SdtError):
                     raise
                 self.report({"ERROR"}, str(exc))

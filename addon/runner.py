@@ -76,13 +76,13 @@ class Progress:
 
 def _can_import_core(python: str) -> bool:
     try:
-        proc = subprocess.run([python, "-c", _CHECK], capture_output=True, timeout=120, cwd=_worker_cwd())
+        proc = subprocess.run([python, "-c", _CHECK], capture_output=True, timeout=120, cwd=worker_cwd())
     except (OSError, subprocess.SubprocessError):
         return False
     return proc.returncode == 0
 
 
-def _worker_cwd() -> str | None:
+def worker_cwd() -> str | None:
     repo = source_repo()
     return str(repo) if repo is not None else None
 
@@ -254,7 +254,7 @@ def _read_stdout(proc: subprocess.Popen, out: queue.Queue, stderr: deque) -> Non
             out.put(message)
 
 
-def _read_stderr(proc: subprocess.Popen, stderr: deque) -> None:
+def read_stderr(proc: subprocess.Popen, stderr: deque) -> None:
     assert proc.stderr is not None
     for line in proc.stderr:
         if line.strip():
@@ -270,10 +270,6 @@ def worker_env() -> dict[str, str]:
     return env
 
 
-def worker_cwd() -> str | None:
-    return _worker_cwd()
-
-
 def start_subprocess(request: Request | UsdRequest, python: str, request_path: Path) -> Job:
     """A one-shot worker process for ``request`` (``python -m sdt_core worker REQUEST.json``)."""
     request_path.write_text(json.dumps(asdict(request)))
@@ -281,14 +277,14 @@ def start_subprocess(request: Request | UsdRequest, python: str, request_path: P
     try:
         proc = subprocess.Popen([python, "-m", "sdt_core", "worker", str(request_path)], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True, env=env,
-                                cwd=_worker_cwd(), start_new_session=hasattr(os, "killpg"))
+                                cwd=worker_cwd(), start_new_session=hasattr(os, "killpg"))
     except OSError as exc:
         raise RunnerError(f"cannot start the core Python {python}: {exc}") from exc
     job = Job(mode="subprocess", _proc=proc)
 
     def watch() -> None:
         readers = [threading.Thread(target=_read_stdout, args=(proc, job._queue, job._stderr), daemon=True),
-                   threading.Thread(target=_read_stderr, args=(proc, job._stderr), daemon=True)]
+                   threading.Thread(target=read_stderr, args=(proc, job._stderr), daemon=True)]
         for reader in readers:
             reader.start()
         for reader in readers:

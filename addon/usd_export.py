@@ -74,13 +74,10 @@ def bundle_audio(audio: str, folder: Path) -> str:
             return str(target)
         target = folder / f"{source.stem}_{n}{source.suffix}"
         n += 1
-    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-    try:
-        shutil.copyfile(source, tmp)
-        tmp.replace(target)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return str(target)
+    from sdt_core.fileio import atomic_write
+
+    with source.open("rb") as f:
+        return str(atomic_write(target, lambda out: shutil.copyfileobj(f, out)))
 
 
 def _blender_export(obj: bpy.types.Object, path: Path, frame_start: int, frame_end: int) -> None:
