@@ -19,7 +19,7 @@ from .core_path import ensure_importable
 
 ensure_importable()
 
-from sdt_core.lifting.rotations import matrix_to_quaternion  # noqa: E402
+from sdt_core.lifting.rotations import continuous_quaternions, matrix_to_quaternion  # noqa: E402
 from sdt_core.usdskel.scene import SkelMesh, SkelScene  # noqa: E402
 
 MAX_INFLUENCES = 4
@@ -69,15 +69,6 @@ def decompose(local: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         scales[negative, 0] *= -1.0
         rotation[negative, :, 0] *= -1.0
     return translations, matrix_to_quaternion(rotation), scales
-
-
-def _continuous(quats: np.ndarray) -> np.ndarray:
-    """(F, J, 4): flip signs so that each joint's consecutive quaternions have a non-negative dot product."""
-    q = quats.copy()
-    for t in range(1, len(q)):
-        flip = np.sum(q[t] * q[t - 1], axis=-1) < 0.0
-        q[t, flip] *= -1.0
-    return q
 
 
 def skinned_meshes(armature_obj: bpy.types.Object) -> list[bpy.types.Object]:
@@ -203,8 +194,9 @@ def extract_scene(armature_obj: bpy.types.Object, frame_start: int, frame_end: i
         meters_per_unit=scene.unit_settings.scale_length or 1.0,
         root_transform=np.array(armature_obj.matrix_world, dtype=np.float64),
         joint_names=[b.name for b in bones], joint_parents=parents, bind_transforms=bind, rest_transforms=rest,
-        frames=np.array(frames, dtype=np.int64), translations=translations, rotations=_continuous(rotations),
-        scales=scales, animation_name=action.name if action is not None else f"{armature_obj.name}_pose",
+        frames=np.array(frames, dtype=np.int64), translations=translations,
+        rotations=continuous_quaternions(rotations), scales=scales,
+        animation_name=action.name if action is not None else f"{armature_obj.name}_pose",
         meshes=meshes, audio_path=audio_path, audio_start_frame=audio_start_frame)
     result.validate()
     return result

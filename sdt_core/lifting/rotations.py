@@ -92,14 +92,15 @@ def euler_to_quaternion(ypr: np.ndarray) -> np.ndarray:
 
 
 def continuous_quaternions(q: np.ndarray) -> np.ndarray:
-    """``(F, 4)`` -> the same rotations with signs chosen so that consecutive quaternions have a dot product >= 0.
+    """``(F, ..., 4)`` -> the same rotations with signs chosen so that each track's consecutive quaternions (along
+    the first axis) have a dot product >= 0.
 
     Keyed quaternion F-curves interpolate component-wise; without this a q / −q switch spins the bone.
     """
     q = np.array(q, np.float64, copy=True)
     for t in range(1, len(q)):
-        if np.dot(q[t], q[t - 1]) < 0.0:
-            q[t] = -q[t]
+        flip = np.sum(q[t] * q[t - 1], axis=-1) < 0.0
+        q[t][flip] = -q[t][flip]
     return q
 
 
