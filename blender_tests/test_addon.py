@@ -2,13 +2,16 @@
 
 Blender 3.4's Python has no torch, so there the operator goes through the worker process (the repository's
 .venv/bin/python, found by discovery); the bpy 5.0 module runs the core in-process. The model is the reference
-checkpoint with random weights (``sdt import-reference``), made once in /tmp: fine for pipeline checks.
+checkpoint with random weights (``sdt import-reference``), made once per run in a temporary folder that the
+module removes at the end: fine for pipeline checks.
 """
 
 from __future__ import annotations
 
 import math
+import shutil
 import subprocess
+import tempfile
 import time
 import unittest
 from pathlib import Path
@@ -23,7 +26,8 @@ from addon import bridge, compat, direct_pose
 
 AUDIO = FIXTURES / "speech" / "arctic" / "arctic_a0007.wav"
 REFERENCE = FIXTURES.parent / "reference" / "sdt_bp_random.pth"  # ../shared/reference
-MODEL = Path("/tmp/ref.safetensors")
+_MODEL_DIR = Path(tempfile.mkdtemp(prefix="sdt_addon_test_model_"))
+MODEL = _MODEL_DIR / "ref.safetensors"
 CHARACTER = REPO / "rigs" / "default_character.blend"
 ARMATURE = "SDT_Character"
 START = 11
@@ -35,6 +39,10 @@ def _ensure_model() -> None:
     sdt = REPO / ".venv" / "bin" / "sdt"
     subprocess.run([str(sdt), "import-reference", str(REFERENCE), "--speaker", "oliver", "-o", str(MODEL)],
                    check=True, capture_output=True, timeout=600)
+
+
+def tearDownModule() -> None:
+    shutil.rmtree(_MODEL_DIR, ignore_errors=True)
 
 
 def _counts() -> tuple:
@@ -271,6 +279,7 @@ class ErrorTest(AddonTestCase):
         obj = self.load_character()
         bad = Path(bpy.app.tempdir or "/tmp") / "sdt_not_audio.wav"
         bad.write_bytes(b"this is not a wav file" * 10)
+        self.addCleanup(bad.unlink, True)
         bpy.context.scene.sdt.audio_path = str(bad)
         self.assert_refused("generation failed")
         assert obj.animation_data is None or obj.animation_data.action is None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import sys
 import tempfile
 import time
@@ -29,6 +30,7 @@ class RunnerTest(BlenderTestCase):
     def setUp(self) -> None:
         super().setUp()
         self.tmp = Path(tempfile.mkdtemp(prefix="sdt_runner_test_"))
+        self.addCleanup(shutil.rmtree, self.tmp, True)
         self.request = runner.Request(audio="a.wav", output=str(self.tmp / "take.npz"))
 
     def test_crash_reports_exit_code_and_last_output(self):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -49,6 +50,10 @@ class BuildTest(BlenderTestCase):
                               capture_output=True, text=True, timeout=120)
         assert proc.returncode == 0, proc.stderr
         cls.zip_path = Path(proc.stdout.strip().splitlines()[-1])
+
+    @classmethod
+    def tearDownClass(cls) -> None:
+        shutil.rmtree(cls.tmp, ignore_errors=True)
 
     def test_zip_members(self):
         assert self.zip_path.name == "sdt_gestures-0.1.0.zip"

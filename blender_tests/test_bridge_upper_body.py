@@ -118,6 +118,7 @@ class AmountsTest(BlenderTestCase):
         """A user's map with "amounts" {eyelid: 35, jaw: 0.5}: the lids turn 35 deg at a full closure and the jaw
         opens half the lifted angle, measured on the baked rig."""
         import json
+        import shutil
         import tempfile
 
         bpy.ops.wm.open_mainfile(filepath=str(CHARACTER))
@@ -125,6 +126,7 @@ class AmountsTest(BlenderTestCase):
         data = json.loads((REPO / "rigs" / "maps" / "default.json").read_text())
         data["amounts"] = {"eyelid": 35.0, "jaw": 0.5}
         path = Path(tempfile.mkdtemp(prefix="sdt_amounts_")) / "mine.json"
+        self.addCleanup(shutil.rmtree, path.parent, True)
         path.write_text(json.dumps(data))
         rigmap = bridge.resolve_rigmap(obj, "FILE", path=str(path))
         lifted = _made_up_take(obj, rigmap)

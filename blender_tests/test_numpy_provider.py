@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import tempfile
 import unittest
@@ -53,6 +54,7 @@ Path(out).write_text(json.dumps({"had_numpy": had, "hidden": hidden, "numpy": nu
 class BorrowedNumpyTest(BlenderTestCase):
     def test_generate_without_numpy_of_its_own(self):
         tmp = Path(tempfile.mkdtemp(prefix="sdt_numpy_test_"))
+        self.addCleanup(shutil.rmtree, tmp, True)
         script, out = tmp / "child.py", tmp / "out.json"
         script.write_text(CHILD)
         env = {**os.environ, "XDG_CACHE_HOME": str(tmp / "cache")}

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Create or reuse .venv-pose, the SEPARATE environment for video -> keypoint extraction (MediaPipe Holistic):
-# the project (editable) with its `pose` extra (mediapipe==0.10.21), PyAV (reads a video's audio track) and pytest.
+# the project (editable) with its `pose` extra (mediapipe==0.10.21), PyAV (reads a video's audio track) and pytest,
+# all as locked in requirements/pose.txt.
 # SDT_POSE_NO_AV=1 leaves PyAV out (its wheels bundle FFmpeg with GPL parts such as x264; without it, give the
 # speech as --audio FILE).
 #   bash scripts/pose_env.sh            # then: .venv-pose/bin/python -m pytest tests/test_video_extract.py
@@ -11,7 +12,7 @@
 # removed and mediapipe's is reinstalled over it (pip check then reports the project's headless requirement as
 # missing; that is expected). The main .venv is not touched.
 #
-# Idempotent: re-installs only when pyproject.toml or this script changed; a finished setup takes a second.
+# Idempotent: re-installs only when pyproject.toml, the lock or this script changed; a finished setup takes a second.
 # Needs the system's libGL.so.1 (Debian package libgl1; opencv's GUI build links it, mediapipe bundles its own EGL
 # and GLES): installed with apt-get when missing and running as root, otherwise the script says what to install.
 set -euo pipefail
@@ -51,15 +52,15 @@ fi
 [ -f "$VENV/.gitignore" ] || echo '*' > "$VENV/.gitignore"  # git never lists the environment
 
 stamp="$VENV/.sdt-pose-installed"
-extras=("pytest>=8")
-[ "${SDT_POSE_NO_AV:-0}" = 1 ] || extras+=("av>=12")
-want="$( (cat "$ROOT/pyproject.toml" "${BASH_SOURCE[0]}"; echo "${extras[*]}") | sha256sum | cut -d' ' -f1)"
+LOCK="$ROOT/requirements/pose.txt"  # the project's `pose` extra + requirements/pose.in, locked (scripts/lock.sh)
+want="$( (cat "$ROOT/pyproject.toml" "$LOCK" "${BASH_SOURCE[0]}"; echo "${SDT_POSE_NO_AV:-0}") | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$stamp" 2>/dev/null || true)" != "$want" ]; then
     rm -f "$stamp"
-    echo "[pose-env] installing the project with mediapipe into $VENV"
-    "$VENV/bin/python" -m pip install --quiet --upgrade "pip>=25.1"
-    # torch is pinned to 2.13.0 in pyproject: that CPU build lies on this machine's disk (no CUDA download)
-    "$VENV/bin/python" -m pip install --quiet -e "$ROOT[pose]" "mediapipe==0.10.21" "${extras[@]}"
+    echo "[pose-env] installing the locked project with mediapipe into $VENV"
+    "$VENV/bin/python" -m pip install --quiet "pip==26.3.1"
+    # --require-hashes: exactly the locked set; torch's CPU build lies on this machine's disk (no CUDA download)
+    "$VENV/bin/python" -m pip install --quiet --require-hashes -r "$LOCK"
+    "$VENV/bin/python" -m pip install --quiet --no-deps --no-build-isolation -e "$ROOT"
     [ "${SDT_POSE_NO_AV:-0}" = 1 ] && "$VENV/bin/python" -m pip uninstall --quiet -y av 2>/dev/null || true
     # Both OpenCV wheels provide cv2/: drop the headless one, then reinstall mediapipe's over what it left.
     installed="$("$VENV/bin/python" -m pip list --format=freeze 2>/dev/null)"

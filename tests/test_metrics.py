@@ -42,12 +42,15 @@ def test_ftd_matches_reference():
     pm, gm = np.load(REFERENCE / "ftd_pred_mu.npy"), np.load(REFERENCE / "ftd_gt_mu.npy")
     pl, gl = np.load(REFERENCE / "ftd_pred_logvar.npy"), np.load(REFERENCE / "ftd_gt_logvar.npy")
     ftd = metrics.frechet_template_distance(pm, gm)
-    assert ftd == pytest.approx(EXPECTED["ftd"]["FGD_mu_inner_float64"], rel=1e-9)
+    # The trace of sqrtm(Σ1 Σ2) is good to about 1e-7 relative: scipy 1.17 rounds it differently from 1.11, and
+    # BLAS builds differ too (a fresh machine got 10.48328126 against the reference's 10.48328174). 1e-6 is the
+    # precision of a Fréchet distance through sqrtm, and still catches any real change of the formula.
+    assert ftd == pytest.approx(EXPECTED["ftd"]["FGD_mu_inner_float64"], rel=1e-6)
     assert np.float32(ftd) == pytest.approx(EXPECTED["ftd"]["FGD_mu"], rel=1e-6)
     both = metrics.frechet_template_distance(np.concatenate([pm, pl], 1), np.concatenate([gm, gl], 1))
     assert both == pytest.approx(EXPECTED["ftd"]["FGD_mu_logvar"], rel=1e-6)
     f64 = metrics.frechet_template_distance(pm.astype(np.float64), gm.astype(np.float64))
-    assert f64 == pytest.approx(EXPECTED["ftd"]["FGD_mu_all_float64_inputs"], rel=1e-9)
+    assert f64 == pytest.approx(EXPECTED["ftd"]["FGD_mu_all_float64_inputs"], rel=1e-6)
 
 
 def test_ftd_of_a_set_with_itself_is_zero_and_grows_with_shift():
