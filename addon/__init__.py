@@ -17,7 +17,7 @@ bl_info = {
 
 
 def register() -> None:
-    from .numpy_provider import ensure_numpy
+    from .core_link.numpy_provider import ensure_numpy
 
     ensure_numpy()  # Debian's Blender runs a system Python that may lack numpy: borrow the core's (instant if not)
     from . import registration

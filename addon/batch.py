@@ -94,9 +94,9 @@ def parse_args(args: list[str]) -> argparse.Namespace:
 
 def check_template(spec: str) -> str:
     """The spec in its canonical form (a vector file made absolute); BatchError when it is not a valid one."""
-    _module("core_path").ensure_importable()
+    _module("core_link.core_path").ensure_importable()
     from sdt_core.errors import TemplateError
-    from sdt_core.templates import TemplateChoice
+    from sdt_core.inference.template_choice import TemplateChoice
 
     try:
         choice = TemplateChoice.parse(spec)
@@ -163,7 +163,7 @@ def _append_blend(path: Path) -> None:
 
 
 def _default_rig_file() -> Path:
-    core_path = _module("core_path")
+    core_path = _module("core_link.core_path")
     root = core_path.ensure_importable()
     return Path(root) / "rigs" / "default_character.blend"
 
@@ -216,7 +216,7 @@ def _apply_map(settings, map_arg: str) -> None:
     if Path(map_arg).expanduser().is_file():
         settings.rigmap_mode, settings.rigmap_file = "FILE", str(Path(map_arg).expanduser().resolve())
         return
-    _module("core_path").ensure_importable()
+    _module("core_link.core_path").ensure_importable()
     from rigs.rigmap import builtin_maps
 
     if map_arg not in builtin_maps():
@@ -273,7 +273,7 @@ def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: st
     if args.takes:
         entry["outputs"]["take"] = str(out / f"{stem}.take.npz")
     if args.usd:
-        usd_export = _module("usd_export")
+        usd_export = _module("usd.export")
         target = out / f"{stem}.usd"
         try:
             result = usd_export.export_usd(obj, target, writer=args.usd_writer.upper(), frame_range=(start, end),
@@ -289,8 +289,8 @@ def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: st
 
 
 def _write_summary(path: Path, summary: dict) -> None:
-    _module("core_path").ensure_importable()
-    from sdt_core.fileio import atomic_write
+    _module("core_link.core_path").ensure_importable()
+    from sdt_core.formats.atomic import atomic_write
 
     atomic_write(path, lambda f: f.write((json.dumps(summary, indent=2) + "\n").encode()))
 
@@ -321,7 +321,7 @@ def _prepare(args: argparse.Namespace, work: Path) -> tuple[Path, str]:
     settings.action_name = ""
     if args.python:
         os.environ["SDT_PYTHON"] = args.python
-    if args.usd and args.usd_writer == "blender" and not _module("usd_export").blender_exporter_available():
+    if args.usd and args.usd_writer == "blender" and not _module("usd.export").blender_exporter_available():
         raise BatchError(f"--usd-writer blender needs Blender 4.1 or later (this is {bpy.app.version_string})")
     base = work / "base.blend"
     result = bpy.ops.wm.save_as_mainfile(filepath=str(base), copy=True)

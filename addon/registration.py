@@ -6,13 +6,13 @@ import logging
 
 import bpy
 
-from . import operators, panels, preferences, properties, usd_operator
+from .ui import export_usd_operator, generate_operator, panels, preferences, properties
 
 CLASSES = (
     preferences.SDT_AddonPreferences,
     properties.SDT_SceneSettings,
-    operators.SDT_OT_generate_gestures,
-    usd_operator.SDT_OT_export_usd,
+    generate_operator.SDT_OT_generate_gestures,
+    export_usd_operator.SDT_OT_export_usd,
     panels.SDT_PT_generate,
     panels.SDT_PT_rig,
 )

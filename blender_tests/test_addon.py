@@ -8,6 +8,7 @@ module removes at the end: fine for pipeline checks.
 
 from __future__ import annotations
 
+import atexit
 import math
 import shutil
 import subprocess
@@ -22,11 +23,13 @@ from helpers import FIXTURES, REPO, BlenderTestCase
 from mathutils import Quaternion
 
 import addon
-from addon import bridge, compat, direct_pose
+from addon import blender_compat
+from addon.bake import bridge, direct_pose
 
 AUDIO = FIXTURES / "speech" / "arctic" / "arctic_a0007.wav"
 REFERENCE = FIXTURES.parent / "reference" / "sdt_bp_random.pth"  # ../shared/reference
 _MODEL_DIR = Path(tempfile.mkdtemp(prefix="sdt_addon_test_model_"))
+atexit.register(shutil.rmtree, _MODEL_DIR, True)  # at Blender's exit: unittest does not always tear modules down
 MODEL = _MODEL_DIR / "ref.safetensors"
 CHARACTER = REPO / "rigs" / "default_character.blend"
 ARMATURE = "SDT_Character"
@@ -39,10 +42,6 @@ def _ensure_model() -> None:
     sdt = REPO / ".venv" / "bin" / "sdt"
     subprocess.run([str(sdt), "import-reference", str(REFERENCE), "--speaker", "oliver", "-o", str(MODEL)],
                    check=True, capture_output=True, timeout=600)
-
-
-def tearDownModule() -> None:
-    shutil.rmtree(_MODEL_DIR, ignore_errors=True)
 
 
 def _counts() -> tuple:
@@ -117,7 +116,7 @@ def _evaluated(obj, frames, roles) -> dict:
 
 def _curve_values(action) -> np.ndarray:
     values = []
-    for curve in compat.fcurves(action):
+    for curve in blender_compat.fcurves(action):
         co = [0.0] * (2 * len(curve.keyframe_points))
         curve.keyframe_points.foreach_get("co", co)
         values.append(np.array(co[1::2]))
@@ -126,7 +125,7 @@ def _curve_values(action) -> np.ndarray:
 
 def _action_signature(action) -> dict:
     out = {}
-    for curve in compat.fcurves(action):
+    for curve in blender_compat.fcurves(action):
         co = [0.0] * (2 * len(curve.keyframe_points))
         curve.keyframe_points.foreach_get("co", co)
         out[(curve.data_path, curve.array_index)] = np.array(co)
@@ -137,8 +136,8 @@ class GenerateTest(AddonTestCase):
     def test_generate_bakes_one_action_that_follows_the_lifted_take(self):
         """FINISHED; a new named action, the prior one kept; wrists on target; lengths kept; jaw follows; clean."""
         obj = self.load_character()
-        prior = compat.new_action("user animation", obj)
-        compat.assign_action(obj, prior)
+        prior = blender_compat.new_action("user animation", obj)
+        blender_compat.assign_action(obj, prior)
         lengths = {b.name: b.length for b in obj.data.bones}
         objects_before = {o.name for o in bpy.data.objects}
         with _Captured() as cap:
@@ -195,7 +194,7 @@ class GenerateTest(AddonTestCase):
         # the neck carries its share of the turn (direct_pose.NECK_SHARE), so it moves with the head
         assert np.allclose(neck_turn, direct_pose.NECK_SHARE * np.array(head_turn), atol=math.radians(0.5))
         assert max(head_turn) > math.radians(1.0)
-        strips = list(compat.sequencer_strips(bpy.context.scene))
+        strips = list(blender_compat.sequencer_strips(bpy.context.scene))
         assert len(strips) == 1
         assert strips[0].frame_start == START
         assert Path(bpy.path.abspath(strips[0].sound.filepath)).resolve() == AUDIO.resolve()

@@ -1,4 +1,5 @@
-"""addon/runner.py (errors, cancel, polling) and addon/bridge.py (measuring, rollback on failure), without a model."""
+"""addon/core_link/runner.py (errors, cancel, polling) and addon/bake/bridge.py (measuring, rollback on failure),
+without a model."""
 
 from __future__ import annotations
 
@@ -12,7 +13,9 @@ import bpy
 import numpy as np
 from helpers import REPO, BlenderTestCase
 
-from addon import bridge, compat, runner
+from addon import blender_compat
+from addon.bake import bridge
+from addon.core_link import runner
 
 CHARACTER = REPO / "rigs" / "default_character.blend"
 CORE_PYTHON = REPO / ".venv" / "bin" / "python"
@@ -130,8 +133,8 @@ class BridgeTest(BlenderTestCase):
 
     def test_a_failing_bake_leaves_the_rig_as_it_was(self):
         obj, rigmap = self.load()
-        prior = compat.new_action("user animation", obj)
-        compat.assign_action(obj, prior)
+        prior = blender_compat.new_action("user animation", obj)
+        blender_compat.assign_action(obj, prior)
         bpy.context.view_layer.objects.active = obj
         bpy.ops.object.mode_set(mode="POSE")
         bpy.context.scene.frame_set(7)

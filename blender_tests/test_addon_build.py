@@ -1,4 +1,4 @@
-"""scripts/build_addon.py: the zip has the add-on as ``sdt_gestures/`` with its vendored packages, and it registers."""
+"""tools/build_addon.py: the zip has the add-on as ``sdt_gestures/`` with its vendored packages, and it registers."""
 
 from __future__ import annotations
 
@@ -16,10 +16,8 @@ from pathlib import Path
 import bpy
 from helpers import REPO, BlenderTestCase
 
-ADDON_FILES = ("__init__.py", "blender_manifest.toml", "bridge.py", "compat.py", "core_path.py", "operators.py",
-               "panels.py", "preferences.py", "properties.py", "registration.py", "runner.py", "batch.py",
-               "skel_extract.py", "usd_export.py", "usd_operator.py", "core_server.py", "numpy_provider.py",
-               "direct_pose.py", "keying.py", "rig_access.py")
+ADDON_FILES = tuple(path.relative_to(REPO / "addon").as_posix() for path in sorted((REPO / "addon").rglob("*"))
+                    if path.suffix in (".py", ".toml") and "__pycache__" not in path.parts)
 SPEECH = REPO.parent / "shared" / "fixtures" / "speech" / "arctic" / "arctic_a0007.wav"
 
 
@@ -35,7 +33,7 @@ else:
     result = bpy.ops.preferences.addon_install(filepath=zip_path)
     module = "sdt_gestures"
     addon_utils.enable(module, default_set=True)
-vendor = sys.modules[module + ".core_path"].ensure_importable()
+vendor = sys.modules[module + ".core_link.core_path"].ensure_importable()
 print("RESULT " + json.dumps({"install": sorted(result), "enabled": module in bpy.context.preferences.addons,
                               "operator": hasattr(bpy.ops.sdt, "generate_gestures"), "vendor": str(vendor)}))
 """
@@ -46,7 +44,7 @@ class BuildTest(BlenderTestCase):
     def setUpClass(cls) -> None:
         cls.tmp = Path(tempfile.mkdtemp(prefix="sdt_build_test_"))
         proc = subprocess.run([sys.executable if "python" in Path(sys.executable).name else "python3",
-                               str(REPO / "scripts" / "build_addon.py"), "--out", str(cls.tmp)],
+                               str(REPO / "tools" / "build_addon.py"), "--out", str(cls.tmp)],
                               capture_output=True, text=True, timeout=120)
         assert proc.returncode == 0, proc.stderr
         cls.zip_path = Path(proc.stdout.strip().splitlines()[-1])
@@ -63,7 +61,7 @@ class BuildTest(BlenderTestCase):
             assert f"sdt_gestures/{name}" in names, name
         for name in ("rigs/rigmap.py", "rigs/roles.py", "rigs/names.py", "rigs/maps/default.json",
                      "rigs/maps/mixamo.json", "rigs/default_character.blend", "sdt_core/__init__.py",
-                     "sdt_core/lifting/take.py", "sdt_core/lifting/io.py", "sdt_core/takefile.py",
+                     "sdt_core/lifting/take.py", "sdt_core/lifting/take_files.py", "sdt_core/formats/take_file.py",
                      "sdt_core/usdskel/scene.py", "sdt_core/usdskel/writer.py"):
             assert f"sdt_gestures/_vendor/{name}" in names, name
         assert not any("__pycache__" in name for name in names)
@@ -106,7 +104,7 @@ class BuildTest(BlenderTestCase):
         try:
             package = importlib.import_module("sdt_gestures")
             assert package.bl_info["blender"] == (3, 4, 0)
-            core_path = importlib.import_module("sdt_gestures.core_path")
+            core_path = importlib.import_module("sdt_gestures.core_link.core_path")
             assert core_path.ensure_importable() == target / "sdt_gestures" / "_vendor"
             package.register()
             try:

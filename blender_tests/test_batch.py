@@ -15,7 +15,8 @@ import bpy
 from helpers import FIXTURES, REPO, RIGS, BlenderTestCase
 from test_usd_export import inspect_usd
 
-from addon import compat, usd_export
+from addon import blender_compat
+from addon.usd import export
 
 SPEECH = [FIXTURES / "speech" / "arctic" / "arctic_a0007.wav", FIXTURES / "speech" / "rhubarb" / "cs_female_o_a.ogg"]
 
@@ -67,7 +68,7 @@ class BatchTest(BlenderTestCase):
             info = inspect_usd(usd, frames=(take["frames"][0], take["frames"][1]))
             self.assertFalse(info["compliance"]["failed_checks"] or info["compliance"]["errors"], info["compliance"])
             self.assertEqual(info["fps"], 24.0)
-            from sdt_core.takefile import load_take
+            from sdt_core.formats.take_file import load_take
 
             kept = load_take(take["outputs"]["take"])  # --takes: the 2-D keypoints at 15 fps, for research
             self.assertEqual(kept.keypoints.shape[1:], (121, 2))
@@ -81,7 +82,7 @@ class BatchTest(BlenderTestCase):
             bpy.ops.wm.open_mainfile(filepath=str(self.out / f"{audio.stem}.blend"))
             obj = bpy.data.objects["SDT_Character"]
             self.assertIn(audio.stem, obj.animation_data.action.name)
-            strips = list(compat.sequencer_strips(bpy.context.scene))
+            strips = list(blender_compat.sequencer_strips(bpy.context.scene))
             self.assertEqual([Path(s.sound.filepath).name for s in strips], [audio.name])
             self.assertEqual(bpy.context.scene.render.fps, 24)
         self.assertFalse(any(p.name.startswith(".") for p in self.out.iterdir()), list(self.out.iterdir()))
@@ -134,7 +135,7 @@ class BatchTest(BlenderTestCase):
         args = ["--audio", str(SPEECH[0]), "--map", "default", "--out", str(self.out),  # a built-in map by name
                 "--usd", "--usd-writer", "blender"]
         proc = run_batch(args)
-        if not usd_export.blender_exporter_available():
+        if not export.blender_exporter_available():
             self.assertEqual(proc.returncode, 2, proc.stdout + proc.stderr)
             self.assertIn("4.1", proc.stderr)
             return

@@ -16,7 +16,7 @@ import bpy
 from helpers import REPO, RIGS, BlenderTestCase, enable_rigify, import_rig
 from mathutils import Quaternion, Vector
 
-from addon import bridge
+from addon.bake import bridge
 from rigs.roles import AXES, axis_group
 
 CHARACTER = REPO / "rigs" / "default_character.blend"

@@ -1,4 +1,5 @@
-"""addon/bridge.py drives the trunk, the clavicles, the eyelids and the brows, and the arms still reach their targets.
+"""addon/bake/bridge.py drives the trunk, the clavicles, the eyelids and the brows, and the arms still reach their
+targets.
 
 One test bakes a made-up take with a known lean, head turn, shrug, blinks and brow raises onto the default
 character and measures each in the evaluated pose; one generates from real speech (the reference model with random
@@ -17,7 +18,7 @@ from helpers import REPO, BlenderTestCase
 from mathutils import Quaternion, Vector
 from test_addon import START, AddonTestCase, _Captured
 
-from addon import bridge, direct_pose
+from addon.bake import bridge, direct_pose
 
 CHARACTER = REPO / "rigs" / "default_character.blend"
 N = 24
@@ -108,9 +109,9 @@ class UpperBodyTest(BlenderTestCase):
 
 
 def _fcurves(action):
-    from addon import compat
+    from addon import blender_compat
 
-    return compat.fcurves(action)
+    return blender_compat.fcurves(action)
 
 
 class AmountsTest(BlenderTestCase):

@@ -1,11 +1,11 @@
-"""addon/compat.py: the same action, F-curve and sequencer calls work in Blender 3.4 and 5.0."""
+"""addon/blender_compat.py: the same action, F-curve and sequencer calls work in Blender 3.4 and 5.0."""
 
 from __future__ import annotations
 
 import bpy
 from helpers import REPO, BlenderTestCase
 
-from addon import compat
+from addon import blender_compat
 
 
 def _armature() -> bpy.types.Object:
@@ -24,14 +24,14 @@ class CompatTest(BlenderTestCase):
     def test_keyed_action_drives_the_pose(self):
         """An action made with new_action/new_fcurve, bulk-keyed and assigned, moves the bone at each frame."""
         obj = _armature()
-        action = compat.new_action("take", obj)
-        curve = compat.new_fcurve(action, 'pose.bones["bone"].location', 2, "bone")
+        action = blender_compat.new_action("take", obj)
+        curve = blender_compat.new_fcurve(action, 'pose.bones["bone"].location', 2, "bone")
         curve.keyframe_points.add(3)
         curve.keyframe_points.foreach_set("co", [1, 0.0, 2, 0.5, 3, 1.0])
         curve.update()
-        compat.assign_action(obj, action)
-        compat.assign_action(obj, action)  # assigning twice is safe
-        assert [c.data_path for c in compat.fcurves(action)] == ['pose.bones["bone"].location']
+        blender_compat.assign_action(obj, action)
+        blender_compat.assign_action(obj, action)  # assigning twice is safe
+        assert [c.data_path for c in blender_compat.fcurves(action)] == ['pose.bones["bone"].location']
         bpy.context.scene.frame_set(2)
         assert abs(obj.pose.bones["bone"].location[2] - 0.5) < 1e-6
         bpy.context.scene.frame_set(3)
@@ -40,9 +40,9 @@ class CompatTest(BlenderTestCase):
     def test_sound_strip_lands_in_the_sequencer(self):
         """A sound strip added through sequencer_strips sits at the requested frame with the file's path."""
         scene = bpy.context.scene
-        strips = compat.sequencer_strips(scene)
+        strips = blender_compat.sequencer_strips(scene)
         wav = REPO / "sdt_core" / "data" / "demo_speech.wav"
         strip = strips.new_sound("speech", str(wav), 1, 10)
         assert strip.frame_start == 10
-        assert len(compat.sequencer_strips(scene)) == 1
-        assert compat.progress_scale() > 0
+        assert len(blender_compat.sequencer_strips(scene)) == 1
+        assert blender_compat.progress_scale() > 0

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from helpers import BlenderTestCase
 
-from addon import runner
+from addon.core_link import runner
 
 
 class DiscoveryCacheTest(BlenderTestCase):

@@ -1,4 +1,5 @@
-"""addon/core_server.py: the warm worker answers take after take in one process; cancel, crash and busy fall back."""
+"""addon/core_link/warm_worker.py: the warm worker answers take after take in one process; cancel, crash and busy
+fall back."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from pathlib import Path
 
 from helpers import FIXTURES, REPO, BlenderTestCase
 
-from addon import core_server, runner
+from addon.core_link import runner, warm_worker
 
 CORE_PYTHON = str(REPO / ".venv" / "bin" / "python")
 SPEECH = FIXTURES / "speech" / "arctic" / "arctic_a0007.wav"
@@ -27,10 +28,10 @@ def _group_alive(pid: int) -> bool:
 class WarmWorkerTest(BlenderTestCase):
     def setUp(self) -> None:
         super().setUp()
-        core_server.close_all()
+        warm_worker.close_all()
         self.tmp = Path(tempfile.mkdtemp(prefix="sdt_server_test_"))
         self.addCleanup(shutil.rmtree, self.tmp, True)
-        self.addCleanup(core_server.close_all)
+        self.addCleanup(warm_worker.close_all)
 
     def request(self, name: str, audio: Path = SPEECH) -> runner.Request:
         return runner.Request(audio=str(audio), output=str(self.tmp / f"{name}.npz"), template="row:3")
@@ -44,7 +45,7 @@ class WarmWorkerTest(BlenderTestCase):
         second.wait(timeout=300)
         self.assertIsNone(second.error)
         self.assertEqual(second._proc.pid, first._proc.pid)  # the same warm process
-        self.assertTrue(core_server.servers()[CORE_PYTHON].alive)
+        self.assertTrue(warm_worker.servers()[CORE_PYTHON].alive)
         # a request while it is busy gets a one-shot process instead
         third = runner._start_worker(self.request("c"), CORE_PYTHON, self.tmp / "c.json")
         fourth = runner._start_worker(self.request("d"), CORE_PYTHON, self.tmp / "d.json")
@@ -93,4 +94,4 @@ class WarmWorkerTest(BlenderTestCase):
         finally:
             del os.environ[runner.ENV_ONESHOT]
         self.assertEqual((job.mode, job.error), ("subprocess", None))
-        self.assertEqual(core_server.servers(), {})
+        self.assertEqual(warm_worker.servers(), {})

@@ -20,7 +20,9 @@ from helpers import FIXTURES, REPO, BlenderTestCase
 from mathutils import Euler
 
 import addon
-from addon import compat, runner, skel_extract, usd_export
+from addon import blender_compat
+from addon.core_link import runner
+from addon.usd import export, skel_extract
 from sdt_core.usdskel import usd_identifier
 
 CHARACTER = REPO / "rigs" / "default_character.blend"
@@ -68,8 +70,8 @@ class UsdExportTest(BlenderTestCase):
         self.obj.location = (0.4, -1.2, 0.1)
         self.obj.rotation_euler = Euler((0.0, 0.0, math.radians(30.0)))
         self.obj.scale = (1.25, 1.25, 1.25)
-        self.action = compat.new_action("talk take", self.obj)
-        compat.assign_action(self.obj, self.action)
+        self.action = blender_compat.new_action("talk take", self.obj)
+        blender_compat.assign_action(self.obj, self.action)
         for name, angles in POSED.items():
             pbone = self.obj.pose.bones[name]
             pbone.rotation_mode = "XYZ"
@@ -79,7 +81,7 @@ class UsdExportTest(BlenderTestCase):
         # a constraint the evaluated pose includes and an F-curve reader would miss
         con = self.obj.pose.bones["hand.L"].constraints.new("COPY_ROTATION")
         con.target, con.subtarget, con.influence = self.obj, "forearm.R", 0.5
-        strip = compat.sequencer_strips(scene).new_sound("speech", str(AUDIO), 1, 1)
+        strip = blender_compat.sequencer_strips(scene).new_sound("speech", str(AUDIO), 1, 1)
         self.assertIsNotNone(strip)
         self.tmp = Path(tempfile.mkdtemp(prefix="sdt_usd_test_"))
         self.addCleanup(shutil.rmtree, self.tmp, True)
@@ -95,7 +97,7 @@ class UsdExportTest(BlenderTestCase):
         """ComplianceChecker passes; UsdSkel joint transforms equal the evaluated pose within 1e-4; fps, audio."""
         path = self.tmp / "character.usda"
         seen: list[tuple[int, int]] = []
-        result = usd_export.export_usd(self.obj, path, progress=lambda done, total: seen.append((done, total)))
+        result = export.export_usd(self.obj, path, progress=lambda done, total: seen.append((done, total)))
         self.assertEqual((result.frame_start, result.frame_end), (1, 12))
         self.assertEqual(seen[-1], (12, 12))  # progress follows the frames sampled
         self.assertEqual(sorted(seen), seen)
@@ -126,7 +128,7 @@ class UsdExportTest(BlenderTestCase):
     def test_skinned_points_follow_the_bones(self):
         """UsdSkel skinning of the exported mesh at the last frame matches Blender's deformed mesh."""
         path = self.tmp / "character.usdc"
-        usd_export.export_usd(self.obj, path)
+        export.export_usd(self.obj, path)
         info = inspect_usd(path, frames=(12,), check=False)
         bpy.context.scene.frame_set(12)
         depsgraph = bpy.context.evaluated_depsgraph_get()
@@ -151,12 +153,12 @@ class UsdExportTest(BlenderTestCase):
         keep = self.tmp / "keep.usda"
         keep.write_text("precious")
         body = next(o for o in bpy.data.objects if o.type == "MESH")
-        with self.assertRaisesRegex(usd_export.UsdExportError, "armature"):
-            usd_export.export_usd(body, keep)
-        with self.assertRaisesRegex(usd_export.UsdExportError, r"\.usd"):
-            usd_export.export_usd(self.obj, self.tmp / "character.fbx")
-        with self.assertRaisesRegex(usd_export.UsdExportError, "empty frame range"):
-            usd_export.export_usd(self.obj, keep, frame_range=(10, 5))
+        with self.assertRaisesRegex(export.UsdExportError, "armature"):
+            export.export_usd(body, keep)
+        with self.assertRaisesRegex(export.UsdExportError, r"\.usd"):
+            export.export_usd(self.obj, self.tmp / "character.fbx")
+        with self.assertRaisesRegex(export.UsdExportError, "empty frame range"):
+            export.export_usd(self.obj, keep, frame_range=(10, 5))
         with self.assertRaisesRegex(RuntimeError, "armature"):
             bpy.ops.sdt.export_usd(filepath=str(keep), armature=body.name)
         self.assertEqual(keep.read_text(), "precious")
@@ -168,19 +170,19 @@ class UsdExportTest(BlenderTestCase):
         info = inspect_usd(path, frames=(7,))
         self.assertFalse(info["compliance"]["failed_checks"] or info["compliance"]["errors"], info["compliance"])
 
-    @unittest.skipUnless(usd_export.blender_exporter_available(), "Blender's USD exporter writes armatures in 4.1+")
+    @unittest.skipUnless(export.blender_exporter_available(), "Blender's USD exporter writes armatures in 4.1+")
     def test_blender_exporter_is_offered(self):
         path = self.tmp / "blender.usd"
-        result = usd_export.export_usd(self.obj, path, writer="BLENDER")
+        result = export.export_usd(self.obj, path, writer="BLENDER")
         self.assertEqual(result.writer, "BLENDER")
         info = inspect_usd(path, frames=(7,), check=False)
         self.assertEqual(len(info["joint_order"]), len(self.obj.data.bones))
 
-    @unittest.skipUnless(compat.has_operator("wm", "usd_import"), "this Blender has no USD importer")
+    @unittest.skipUnless(blender_compat.has_operator("wm", "usd_import"), "this Blender has no USD importer")
     def test_the_file_opens_again_in_blenders_importer(self):
         """Blender's USD importer reads the SDT file back: same bones, animated, same pose at sampled frames."""
         path = self.tmp / "roundtrip.usdc"
-        usd_export.export_usd(self.obj, path, include_audio=False)
+        export.export_usd(self.obj, path, include_audio=False)
         expected = {f: {n: m @ np.array([0, 0, 0, 1.0]) for n, m in pose.items()} for f, pose in
                     self._evaluated().items()}
         world = np.array(self.obj.matrix_world)

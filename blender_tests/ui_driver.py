@@ -1,7 +1,7 @@
 """The add-on's interactive path in a real Blender window (scripts/ui_tests.sh runs this under Xvfb).
 
     xvfb-run -a -s "-screen 0 1600x900x24" blender --factory-startup --enable-event-simulate -noaudio \
-        -p 0 0 1600 900 --python scripts/ui_test_driver.py -- RESULT.json
+        -p 0 0 1600 900 --python blender_tests/ui_driver.py -- RESULT.json
 
 Everything is driven from ``bpy.app.timers`` (a generator, one step per tick, so Blender keeps running its event
 loop in between), with a window / VIEW_3D area / WINDOW region context override, so that
@@ -37,13 +37,16 @@ import time
 import traceback
 from pathlib import Path
 
-import bpy  # noqa: TID251 (runs inside Blender)
+import bpy
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-import addon  # noqa: E402  (after the path: the add-on package lives in the repository)
-from addon import compat, core_server, operators  # noqa: E402
+# after the path: the add-on package lives in the repository
+import addon  # noqa: E402
+from addon import blender_compat  # noqa: E402
+from addon.core_link import warm_worker  # noqa: E402
+from addon.ui import generate_operator  # noqa: E402
 
 RESULT = Path(sys.argv[sys.argv.index("--") + 1]) if "--" in sys.argv[:-1] else None
 CHARACTER = REPO / "rigs" / "default_character.blend"
@@ -126,7 +129,7 @@ class Observed:
 
 
 OBS = Observed()
-OP = operators.SDT_OT_generate_gestures
+OP = generate_operator.SDT_OT_generate_gestures
 
 
 def _install_wrappers() -> None:
@@ -184,7 +187,7 @@ def snapshot() -> dict:
     """Everything a generation may change."""
     scene = bpy.context.scene
     obj = bpy.data.objects[ARMATURE]
-    strips = compat.sequencer_strips(scene) if scene.sequence_editor is not None else []
+    strips = blender_compat.sequencer_strips(scene) if scene.sequence_editor is not None else []
     action = obj.animation_data.action if obj.animation_data else None
     return {
         "objects": sorted(o.name for o in bpy.data.objects),
@@ -230,7 +233,8 @@ def group_alive(pid: int) -> bool:
 
 
 def setup() -> None:
-    from bench.addon_bake import tiled_wav  # 16-bit PCM from the float source, stdlib + numpy (3.4 has no soundfile)
+    # 16-bit PCM from the float source, stdlib + numpy (3.4 has no soundfile)
+    from experiments.addon_bake import tiled_wav
 
     bpy.ops.wm.open_mainfile(filepath=str(CHARACTER))
     if not hasattr(bpy.types.Scene, "sdt"):
@@ -251,12 +255,12 @@ def setup() -> None:
         o.select_set(o is obj)
     bpy.context.view_layer.objects.active = obj
     # the user's own animation, which the run must keep and one undo must bring back
-    prior = compat.new_action(PRIOR, obj)
+    prior = blender_compat.new_action(PRIOR, obj)
     bone = obj.pose.bones[0].name
-    curve = compat.new_fcurve(prior, f'pose.bones["{bone}"].location', 0, bone)
+    curve = blender_compat.new_fcurve(prior, f'pose.bones["{bone}"].location', 0, bone)
     curve.keyframe_points.insert(1, 0.0)
     curve.keyframe_points.insert(20, 0.01)
-    compat.assign_action(obj, prior)
+    blender_compat.assign_action(obj, prior)
     numbers["clip"] = str(clip)
 
 
@@ -342,11 +346,12 @@ def steps():
     check("progress reported (progress_update values and status text)",
           len(OBS.progress) >= 2 and max(values) > 0 and "lifting" in stages
           and any(s and s.startswith("SDT: lifting") for s in OBS.status),
-          f"{len(OBS.progress)} distinct updates, values {values} of 0..{compat.progress_scale()}, stages {stages}")
+          f"{len(OBS.progress)} distinct updates, values {values} of 0..{blender_compat.progress_scale()}, "
+          f"stages {stages}")
     check("progress never goes backwards", values == sorted(values), f"values {values}")
     check("status text cleared at the end", bool(OBS.status) and OBS.status[-1] is None, f"last {OBS.status[-1:]}")
     if job.mode == "subprocess (warm)":  # the warm worker stays for the next take, idle
-        server = core_server.servers().get(job._proc.args[0]) if job._proc is not None else None
+        server = warm_worker.servers().get(job._proc.args[0]) if job._proc is not None else None
         check("the warm worker is idle and ready for the next take after the run",
               server is not None and server.alive and not server.busy and server.proc is job._proc,
               f"pid {job._proc.pid if job._proc is not None else None}")
@@ -380,7 +385,7 @@ def steps():
 
     # (3) Esc while the worker runs. A warm worker finishes a 4 s clip in a fraction of a second, so this run starts
     # from a cold one (as the first take of a session does): Esc lands while it loads torch and the model.
-    core_server.close_all()
+    warm_worker.close_all()
     out, _ = _invoke()
     if not check("second run: invoke returns RUNNING_MODAL", out == {"RUNNING_MODAL"}, str(out)):
         return

@@ -1,7 +1,7 @@
 """Benchmark: the add-on's "Generate from audio" on 60 s of speech, in either Blender.
 
-    blender -b --factory-startup --python bench/addon_bake.py -- [--seconds 60] [--repeat 1]   (3.4: worker process)
-    .venv/bin/python bench/addon_bake.py [--seconds 60] [--repeat 1]                           (bpy 5.0: in-process)
+    blender -b --factory-startup --python experiments/addon_bake.py -- [--seconds 60] [--repeat 1]  (3.4: worker)
+    .venv/bin/python experiments/addon_bake.py [--seconds 60] [--repeat 1]                     (bpy 5.0: in-process)
 
 Tiles ``sdt_core/data/demo_speech.wav`` (12 s, 32-bit float) into a temporary 16-bit PCM WAV of ``--seconds``,
 opens ``rigs/default_character.blend``, registers the add-on, sets the scene to 24 fps and runs
@@ -13,7 +13,7 @@ opens ``rigs/default_character.blend``, registers the add-on, sets the scene to 
 * **bake**: ``bridge.apply_lifted`` (empties, IK, pole calibration, ``nla.bake``, clean-up);
 * **operator**: the whole ``bpy.ops.sdt.generate_gestures()`` call (settings, rig measuring, core, loading the
   lifted tracks, bake, sound strip);
-* **USD**: ``usd_export.export_usd`` of the baked take with the SDT writer (a .usdc with the skinned mesh and the
+* **USD**: ``export.export_usd`` of the baked take with the SDT writer (a .usdc with the skinned mesh and the
   audio), split into **extract** (``skel_extract.extract_scene``: the evaluated pose on every frame) and **write**
   (``sdt_core.usdskel`` in-process when ``pxr`` imports, else in the core's Python, start-up included).
 
@@ -42,8 +42,12 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-import addon  # noqa: E402  (after the path: the add-on package lives in the repository)
-from addon import bridge, operators, runner, skel_extract, usd_export  # noqa: E402
+# after the path: the add-on package lives in the repository
+import addon  # noqa: E402
+from addon.bake import bridge  # noqa: E402
+from addon.core_link import runner  # noqa: E402
+from addon.ui import generate_operator  # noqa: E402
+from addon.usd import export, skel_extract  # noqa: E402
 
 SOURCE = REPO / "sdt_core" / "data" / "demo_speech.wav"
 CHARACTER = REPO / "rigs" / "default_character.blend"
@@ -102,13 +106,13 @@ def tiled_wav(source: Path, seconds: float, out: Path) -> Path:
 
 
 class Timer:
-    """Patches runner.start, operators.finish and bridge.apply_lifted to time the operator's parts."""
+    """Patches runner.start, generate_operator.finish and bridge.apply_lifted to time the operator's parts."""
 
     def __init__(self) -> None:
         self.marks: dict[str, float] = {}
         self.mode = "?"
         self.frames = 0
-        self._saved = (runner.start, operators.finish, bridge.apply_lifted)
+        self._saved = (runner.start, generate_operator.finish, bridge.apply_lifted)
 
     def __enter__(self) -> Timer:
         start, finish, apply_lifted = self._saved
@@ -131,11 +135,11 @@ class Timer:
             finally:
                 self.marks["bake"] = time.perf_counter() - t0
 
-        runner.start, operators.finish, bridge.apply_lifted = timed_start, timed_finish, timed_apply
+        runner.start, generate_operator.finish, bridge.apply_lifted = timed_start, timed_finish, timed_apply
         return self
 
     def __exit__(self, *exc) -> None:
-        runner.start, operators.finish, bridge.apply_lifted = self._saved
+        runner.start, generate_operator.finish, bridge.apply_lifted = self._saved
 
     @property
     def core(self) -> float:
@@ -174,7 +178,7 @@ def time_usd(obj: bpy.types.Object, path: Path) -> dict:
     skel_extract.extract_scene = timed_extract
     try:
         t0 = time.perf_counter()
-        usd_export.export_usd(obj, path, writer="SDT")
+        export.export_usd(obj, path, writer="SDT")
         total = time.perf_counter() - t0
     finally:
         skel_extract.extract_scene = extract

@@ -1,6 +1,6 @@
 """The paper's experiments on the synthetic benchmark speaker, end to end, on this machine.
 
-    python bench/paper_claims.py WORK_DIR [--epochs 10] [--channels 64] [--stride 10]
+    python experiments/paper_claims.py WORK_DIR [--epochs 10] [--channels 64] [--stride 10]
 
 Steps (each skipped when its output exists, so a stopped run continues): build the benchmark from every LibriSpeech
 fixture, holding four readers out entirely; prepare both sets; train the pose VAE, then plain regression,
@@ -77,7 +77,7 @@ def main() -> None:
     if args.stage in ("all", "train"):
         train_all(args.work, args.epochs, args.channels, args.lr)
     if args.stage in ("all", "report"):
-        from sdt_core.analysis import claims_report
+        from sdt_core.evaluation.paper_claims import claims_report
 
         report = claims_report(args.work, GENERATORS)
         (args.work / "report.json").write_text(json.dumps(report, indent=2))

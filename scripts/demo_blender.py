@@ -5,7 +5,7 @@
 Opens rigs/default_character.blend, registers the add-on, runs "Generate from audio" with the default model on
 the bundled speech, and writes OUT_DIR/demo.blend and OUT_DIR/demo.usd (the add-on's UsdSkel writer: the skinned
 character, its skeleton and animation, and the speech, copied beside it, as a SpatialAudio prim;
-docs/usd_export.md). Prints a JSON summary.
+docs/export.md). Prints a JSON summary.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import addon  # noqa: E402  (after the path: the add-on package lives in the repository)
-from addon import usd_export  # noqa: E402
-from sdt_core.paths import DEFAULT_MODEL, DEMO_SPEECH  # noqa: E402
+from addon.usd import export  # noqa: E402
+from sdt_core.data import DEFAULT_MODEL, DEMO_SPEECH  # noqa: E402
 
 
 def main(out: Path) -> dict:
@@ -44,7 +44,7 @@ def main(out: Path) -> dict:
     blend = out / "demo.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
     usd = out / "demo.usd"
-    usd_export.export_usd(armature, usd, writer="SDT", copy_audio=True)
+    export.export_usd(armature, usd, writer="SDT", copy_audio=True)
     summary = {"blend": str(blend), "usd": str(usd), "action": action.name,
                "frames": [scene.frame_start, scene.frame_end], "fps": scene.render.fps}
     print(json.dumps(summary, indent=2))

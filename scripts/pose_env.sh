@@ -4,7 +4,7 @@
 # all as locked in requirements/pose.txt.
 # SDT_POSE_NO_AV=1 leaves PyAV out (its wheels bundle FFmpeg with GPL parts such as x264; without it, give the
 # speech as --audio FILE).
-#   bash scripts/pose_env.sh            # then: .venv-pose/bin/python -m pytest tests/test_video_extract.py
+#   bash scripts/pose_env.sh            # then: .venv-pose/bin/python -m pytest tests/core/video/test_extract.py
 #   source scripts/pose_env.sh          # same, and puts .venv-pose/bin first on PATH
 #
 # Why separate: mediapipe depends on opencv-contrib-python (with GUI), the project on opencv-contrib-python-headless;

@@ -18,4 +18,4 @@ echo "[test] UI tests: the add-on's modal path in a Blender 3.4 window under Xvf
 bash scripts/ui_tests.sh
 echo "[test] video extraction (MediaPipe, .venv-pose)"
 bash scripts/pose_env.sh
-.venv-pose/bin/python -m pytest tests/test_video_extract.py tests/test_video_mapping.py -q -p no:cacheprovider
+.venv-pose/bin/python -m pytest tests/core/video/test_extract.py tests/core/video/test_mapping.py -q -p no:cacheprovider

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The add-on's interactive path (modal run, progress, one-step undo, Esc-cancel, a failing run) in a real Blender
-# 3.4 window under Xvfb: scripts/ui_test_driver.py drives it from timers (docs/addon.md, "The interactive test").
+# 3.4 window under Xvfb: blender_tests/ui_driver.py drives it from timers (docs/addon.md, "The interactive test").
 #   bash scripts/ui_tests.sh                   (BLENDER=... picks the binary; needs the project's .venv for the core)
 # Installs xvfb (xvfb-run, xauth) with apt-get when missing and running as root; otherwise fails with a message.
 # Prints the driver's PASS/FAIL lines and a summary; exits non-zero when a check fails or Blender does not finish.
@@ -36,7 +36,7 @@ status=0
 source "$ROOT/scripts/plain_env.sh"
 TMPDIR="$work" plain_env timeout -k 10 300 xvfb-run -a -s "-screen 0 1600x900x24" \
     "$blender" --factory-startup --enable-event-simulate -noaudio -p 0 0 1600 900 \
-    --python scripts/ui_test_driver.py -- "$result" || status=$?
+    --python blender_tests/ui_driver.py -- "$result" || status=$?
 if [ ! -s "$result" ]; then
     echo "[ui-tests] FAILED: Blender exited with status $status and wrote no result (timeout: 124/137)" >&2
     exit 1

@@ -16,7 +16,7 @@ SPEECH = FIXTURES / "speech"
 @pytest.fixture(scope="session")
 def reference_model():
     """The reference SDT-BP checkpoint (random weights) with its Pose2Pose VAE, loaded through the compat layer."""
-    from sdt_core.compat import load_reference
+    from sdt_core.formats.reference_import import load_reference
 
     return load_reference(REFERENCE / "sdt_bp_random.pth", REFERENCE / "pose2pose_random.pth")
 
@@ -24,10 +24,10 @@ def reference_model():
 @pytest.fixture(scope="session")
 def reference_model_file(tmp_path_factory, reference_model):
     """The reference model saved in our own format, with Oliver's statistics, as `sdt import-reference` does."""
-    from sdt_core.checkpoint import save_model
-    from sdt_core.compat import load_reference
+    from sdt_core.data import SPEAKER_STATS
+    from sdt_core.formats.checkpoint import save_model
+    from sdt_core.formats.reference_import import load_reference
     from sdt_core.keypoints import load_reference_speaker_stats
-    from sdt_core.paths import SPEAKER_STATS
 
     stats = load_reference_speaker_stats(SPEAKER_STATS, "oliver")
     model = load_reference(REFERENCE / "sdt_bp_random.pth", REFERENCE / "pose2pose_random.pth", speaker=stats)

@@ -3,7 +3,7 @@
 import subprocess
 import sys
 
-from .conftest import REPO
+from tests.conftest import REPO
 
 
 def test_sdt_core_imports_without_bpy():

@@ -1,11 +1,11 @@
 """Build the installable add-on: ``dist/sdt_gestures-<version>.zip``.
 
-    python scripts/build_addon.py [--out DIR]
+    python tools/build_addon.py [--out DIR]
 
 The zip holds one folder, ``sdt_gestures/``: the files of ``addon/`` (with ``bl_info`` for Blender 3.4-4.1 legacy
 installs and ``blender_manifest.toml`` for 4.2+ extensions) plus ``_vendor/`` with the pure-Python ``rigs`` package
 (its maps and the default character) and the ``sdt_core`` Python files, which the add-on puts on ``sys.path``
-(``addon/core_path.py``). Generation itself needs torch: it runs in the core's own Python (docs/addon.md).
+(``addon/core_link/core_path.py``). Generation itself needs torch: it runs in the core's own Python (docs/addon.md).
 Needs only the standard library (Python 3.11+ for tomllib).
 """
 

@@ -1,7 +1,7 @@
-"""Screenshot of the SDT sidebar panel in a real Blender window -> docs/panel.png (scripts/panel_screenshot.sh).
+"""Screenshot of the SDT sidebar panel in a real Blender window -> docs/panel.png (tools/panel_screenshot.sh).
 
     xvfb-run -s "-screen 0 1600x1000x24" blender --factory-startup --enable-event-simulate -p 0 0 1600 1000 \
-        --python scripts/panel_screenshot.py [-- OUT.png]
+        --python tools/panel_screenshot.py [-- OUT.png]
 
 Opens rigs/default_character.blend, registers the add-on, sets the audio to the bundled speech and the armature to
 SDT_Character (so the "Rig map" sub-panel shows the detected map), opens the 3D view's sidebar and switches it to
@@ -43,7 +43,7 @@ def _setup() -> None:
     bpy.ops.wm.open_mainfile(filepath=str(REPO / "rigs" / "default_character.blend"))
     if not hasattr(bpy.types.Scene, "sdt"):
         addon.register()
-    from sdt_core.paths import DEMO_SPEECH
+    from sdt_core.data import DEMO_SPEECH
 
     scene = bpy.context.scene
     scene.render.fps, scene.render.fps_base = 24, 1.0

@@ -1,12 +1,12 @@
-"""Choose the default model from a finished ``bench/paper_claims.py`` run and ship it inside the package.
+"""Choose the default model from a finished ``experiments/paper_claims.py`` run and ship it inside the package.
 
-    python bench/ship_default.py WORK_DIR
+    python tools/ship_default.py WORK_DIR
 
 Candidates are template-BP and template-VAE. The one with the lower FTD on the held-out readers wins, provided its
 E_lip is within 10 % of the other's (the paper's trade-off: templates buy realism, lips must not pay for it).
 Writes ``sdt_core/data/default_model.safetensors``, the benchmark pose VAE used for FTD
 (``sdt_core/data/benchmark_vae.safetensors``), and ``sdt_core/data/default_model.json`` with the held-out metrics
-that ``tests/test_default_model.py`` checks and ``docs/MODEL_CARD.md`` reports.
+that ``tests/core/data/test_default_model.py`` checks and ``docs/MODEL_CARD.md`` reports.
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ def main() -> None:
         "train_clips": report["train_clips"], "heldout_clips": report["heldout_clips"],
         "training": {"config": config, "prepare_stride": stride,
                      "seconds": {v: round(_run_seconds(work / "runs" / v, v)) for v in ("vae", choice, "none")}},
-        "command": "python bench/paper_claims.py WORK --epochs 6 && python bench/ship_default.py WORK",
+        "command": "python experiments/paper_claims.py WORK --epochs 6 && python tools/ship_default.py WORK",
         "hardware": f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} threads, CPU only",
         "torch": torch.__version__, "date": datetime.now(UTC).strftime("%Y-%m-%d"),
     }

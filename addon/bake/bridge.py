@@ -17,8 +17,8 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Vector
 
-from . import compat
-from .core_path import ensure_importable
+from .. import blender_compat
+from ..core_link.core_path import ensure_importable
 from .direct_pose import direct_locations, direct_rotations, x_rotations
 from .keying import bake_visual, key_curves, rotation_tracks
 from .rig_access import SIDES, BridgeError, bone_name, control_name, require
@@ -97,10 +97,10 @@ def _new_empty(state: _State, name: str, parent: bpy.types.Object, collection) -
     return empty
 
 def _key_empty(state: _State, empty: bpy.types.Object, frames: np.ndarray, positions: np.ndarray) -> None:
-    action = compat.new_action(HELPER_PREFIX + empty.name, empty)
+    action = blender_compat.new_action(HELPER_PREFIX + empty.name, empty)
     state.actions.append(action)
     key_curves(action, "location", frames, positions, "Object Transforms")
-    compat.assign_action(empty, action)
+    blender_compat.assign_action(empty, action)
 
 def _signed_angle(u: Vector, v: Vector, axis: Vector) -> float:
     a = u.angle(v, 0.0)
@@ -151,7 +151,7 @@ def _capture(obj: bpy.types.Object) -> _State:
     return _State(mode=obj.mode if obj.mode else "OBJECT", active=view_layer.objects.active,
                   selected=[o for o in view_layer.objects if o.select_get()], frame=scene.frame_current,
                   action=obj.animation_data.action if obj.animation_data else None,
-                  bone_selection={b.name: compat.bone_selected(obj, b.name) for b in obj.pose.bones},
+                  bone_selection={b.name: blender_compat.bone_selected(obj, b.name) for b in obj.pose.bones},
                   frame_range=(scene.frame_start, scene.frame_end))
 
 def _restore(obj: bpy.types.Object, state: _State, action: bpy.types.Action | None) -> None:
@@ -163,7 +163,7 @@ def _restore(obj: bpy.types.Object, state: _State, action: bpy.types.Action | No
         obj.pose.bones[bone][prop] = value
     for name, selected in state.bone_selection.items():
         if name in obj.pose.bones:
-            compat.select_bone(obj, name, selected)
+            blender_compat.select_bone(obj, name, selected)
     for o in view_layer.objects:
         o.select_set(o in state.selected)
     view_layer.objects.active = state.active
@@ -172,7 +172,7 @@ def _restore(obj: bpy.types.Object, state: _State, action: bpy.types.Action | No
         if obj.animation_data is not None and action is None:
             obj.animation_data.action = None
         elif action is not None:
-            compat.assign_action(obj, action)
+            blender_compat.assign_action(obj, action)
     if state.mode != "OBJECT" and state.active is obj:
         bpy.ops.object.mode_set(mode=state.mode)
     bpy.context.scene.frame_set(state.frame)
@@ -189,7 +189,7 @@ def _cleanup(obj: bpy.types.Object, state: _State) -> None:
     state.empties.clear()
     for action in state.actions:
         if action.name in bpy.data.actions:
-            compat.remove_action(action)
+            blender_compat.remove_action(action)
     state.actions.clear()
 
 def apply_lifted(armature_obj: bpy.types.Object, rigmap, lifted: LiftedTake, *, start_frame: int,
@@ -243,7 +243,7 @@ def apply_lifted(armature_obj: bpy.types.Object, rigmap, lifted: LiftedTake, *, 
         rotations = direct_rotations(obj, rigmap, lifted)
         for side in SIDES:  # the solver needs a bent start: with a straight rest elbow the pole stalls it
             rotations[control_name(rigmap, f"forearm.{side}")] = x_rotations(np.full(n, PRE_BEND))
-        temp = compat.new_action(HELPER_PREFIX + "direct", obj)
+        temp = blender_compat.new_action(HELPER_PREFIX + "direct", obj)
         state.actions.append(temp)
         for name, quats in rotations.items():
             path, values = rotation_tracks(obj.pose.bones[name], quats)
@@ -252,7 +252,7 @@ def apply_lifted(armature_obj: bpy.types.Object, rigmap, lifted: LiftedTake, *, 
         for name, loc in direct_locations(obj, rigmap, lifted).items():
             key_curves(temp, f'pose.bones["{name}"].location', frames, loc, name)
             driven.append(name)
-        compat.assign_action(obj, temp)
+        blender_compat.assign_action(obj, temp)
         view_layer.objects.active = obj
         for o in view_layer.objects:
             o.select_set(o is obj)

@@ -13,7 +13,7 @@ import bpy
 import numpy as np
 from mathutils import Quaternion
 
-from .core_path import ensure_importable
+from ..core_link.core_path import ensure_importable
 from .rig_access import SIDES, BridgeError, bone_name, control_name
 
 ensure_importable()

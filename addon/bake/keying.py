@@ -6,14 +6,14 @@ import bpy
 import numpy as np
 from mathutils import Quaternion
 
-from . import compat
+from .. import blender_compat
 
 
 def key_curves(action: bpy.types.Action, data_path: str, frames: np.ndarray, values: np.ndarray,
                 group: str) -> None:
     """One F-curve per column of ``values`` (F, K), keyed in bulk, linear between frames."""
     for index in range(values.shape[1]):
-        curve = compat.new_fcurve(action, data_path, index, group)
+        curve = blender_compat.new_fcurve(action, data_path, index, group)
         curve.keyframe_points.add(len(frames))
         co = np.empty((len(frames), 2), dtype=np.float64)
         co[:, 0] = frames
@@ -69,12 +69,12 @@ def bake_visual(obj: bpy.types.Object, bones: list[str], frame_start: int, frame
             t, q, s = local.decompose()
             loc[j, i], scale[j, i] = t, s
             rots[j].append(q)
-    action = compat.new_action("baked", obj)
+    action = blender_compat.new_action("baked", obj)
     for j, pbone in enumerate(pbones):
         path = f'pose.bones["{pbone.name}"]'
         key_curves(action, f"{path}.location", frames, loc[j], pbone.name)
         rot_path, values = rotation_tracks(pbone, rots[j])
         key_curves(action, rot_path, frames, values, pbone.name)
         key_curves(action, f"{path}.scale", frames, scale[j], pbone.name)
-    compat.assign_action(obj, action)
+    blender_compat.assign_action(obj, action)
     return action

@@ -2,7 +2,7 @@
 
 Two layouts are supported:
 
-* **packaged** (``scripts/build_addon.py``): the zip carries copies of ``rigs/`` and ``sdt_core/`` (Python files
+* **packaged** (``tools/build_addon.py``): the zip carries copies of ``rigs/`` and ``sdt_core/`` (Python files
   only) in ``<add-on>/_vendor/``, which goes on ``sys.path``;
 * **source checkout**: the add-on is ``<repo>/addon`` and the repository root (holding ``rigs/`` and
   ``sdt_core/``) goes on ``sys.path``.
@@ -15,7 +15,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-ADDON_DIR = Path(__file__).resolve().parent
+ADDON_DIR = Path(__file__).resolve().parents[1]  # the add-on package: this module sits in its core_link/
 VENDOR_DIR = ADDON_DIR / "_vendor"
 
 

@@ -314,7 +314,7 @@ def start_in_process(request: Request) -> Job:
         code = 0
         try:
             from sdt_core.errors import SdtError
-            from sdt_core.worker import WorkerRequest, run_request
+            from sdt_core.worker.serve import WorkerRequest, run_request
 
             try:
                 out = run_request(WorkerRequest(**asdict(request)), progress=progress)
@@ -348,9 +348,9 @@ def start(request: Request, work_dir: Path, python_preference: str = "") -> Job:
 def _start_worker(request: Request | UsdRequest, python: str, request_path: Path) -> Job:
     """The warm worker of ``python`` when it is free (``core_server``), else a one-shot worker process."""
     if os.environ.get(ENV_ONESHOT) != "1":
-        from . import core_server
+        from . import warm_worker
 
-        job = core_server.submit(request, python)
+        job = warm_worker.submit(request, python)
         if job is not None:
             return job
     return start_subprocess(request, python, request_path)

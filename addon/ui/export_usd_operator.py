@@ -1,18 +1,19 @@
-"""``SDT_OT_export_usd`` (``sdt.export_usd``): the animated character to a USD file (``usd_export.py``)."""
+"""``SDT_OT_export_usd`` (``sdt.export_usd``): the animated character to a USD file (``export.py``)."""
 
 from __future__ import annotations
 
 import bpy
 from bpy_extras.io_utils import ExportHelper
 
-from . import compat, usd_export
+from .. import blender_compat
+from ..usd import export
 from .preferences import get_preferences
 
 
 def _writer_items(_self, _context):
     items = [("SDT", "SDT writer", "UsdSkel written with usd-core: skinned meshes, skeleton, animation and the "
                                    "speech audio; works in every supported Blender")]
-    if usd_export.blender_exporter_available():
+    if export.blender_exporter_available():
         items.append(("BLENDER", "Blender's exporter", "Blender's own USD exporter (armatures from 4.1 on)"))
     _ITEMS[:] = items
     return _ITEMS
@@ -57,15 +58,15 @@ class SDT_OT_export_usd(bpy.types.Operator, ExportHelper):
         frame_range = (scene.frame_start, scene.frame_end) if self.use_scene_range else None
         prefs = get_preferences(context)
         wm = context.window_manager
-        scale = compat.progress_scale()
+        scale = blender_compat.progress_scale()
         wm.progress_begin(0, scale)
         try:
-            result = usd_export.export_usd(
+            result = export.export_usd(
                 obj, self.filepath, writer=self.writer or "SDT", frame_range=frame_range,
                 include_audio=self.include_audio, copy_audio=self.copy_audio,
                 python=prefs.core_python if prefs else "",
                 progress=lambda done, total: wm.progress_update(int(done / total * (scale - 1))))
-        except usd_export.UsdExportError as exc:
+        except export.UsdExportError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         finally:

@@ -13,8 +13,10 @@ from pathlib import Path
 
 import bpy
 
-from . import bridge, compat, runner
-from .core_path import ensure_importable
+from .. import blender_compat
+from ..bake import bridge
+from ..core_link import runner
+from ..core_link.core_path import ensure_importable
 from .preferences import get_preferences
 from .properties import GenerateSettings, get_scene_settings, template_spec
 
@@ -48,7 +50,7 @@ def _audio(context: bpy.types.Context) -> tuple[str, bool]:
     settings = get_scene_settings(context.scene)
     if settings.audio_source == "STRIP":
         editor = context.scene.sequence_editor
-        strips = compat.sequencer_strips(context.scene) if editor is not None else []
+        strips = blender_compat.sequencer_strips(context.scene) if editor is not None else []
         strip = next((s for s in strips if s.name == settings.sound_strip), None)
         if strip is None or getattr(strip, "sound", None) is None:
             raise SettingsError(f"no sound strip named {settings.sound_strip!r} in the sequencer")
@@ -76,11 +78,12 @@ def _model(context: bpy.types.Context) -> str:
 
 
 def _template(settings, override: str) -> tuple[str, int | None]:
-    """The template spec and seed: the panel's take, or ``override`` (any ``sdt_core.templates`` spec) when given."""
+    """The template spec and seed: the panel's take, or ``override`` (any template spec of
+    ``sdt_core.inference.template_choice``) when given."""
     if not override:
         return template_spec(settings), settings.seed if settings.take_mode == "RANDOM" else None
     from sdt_core.errors import TemplateError
-    from sdt_core.templates import TemplateChoice
+    from sdt_core.inference.template_choice import TemplateChoice
 
     try:
         choice = TemplateChoice.parse(override)
@@ -120,14 +123,14 @@ def collect_settings(context: bpy.types.Context, armature_name: str = "",
 
 
 def _add_sound(scene: bpy.types.Scene, settings: GenerateSettings):
-    strips = compat.sequencer_strips(scene)
+    strips = blender_compat.sequencer_strips(scene)
     channel = max([s.channel for s in strips] + [0]) + 1
     return strips.new_sound(Path(settings.audio).stem, settings.audio, channel, settings.start_frame)
 
 
 def take_action_name(audio: str, take_path: str) -> str:
     """The audio and the take: ``talk row 12``, ``talk row 3 seed 7`` (a random row), ``talk normal seed 2``."""
-    from sdt_core.takefile import load_take
+    from sdt_core.formats.take_file import load_take
 
     info = load_take(take_path).template_info
     spec = str(info.get("spec", "take"))
@@ -157,10 +160,13 @@ def finish(context: bpy.types.Context, settings: GenerateSettings, rigmap, take_
         if settings.add_sound:
             _add_sound(scene, settings)
     except Exception:
-        compat.assign_action(obj, previous) if previous is not None else setattr(obj.animation_data, "action", None)
+        if previous is not None:
+            blender_compat.assign_action(obj, previous)
+        else:
+            obj.animation_data.action = None
         if previous is not None:
             previous.use_fake_user = had_fake_user
-        compat.remove_action(action)
+        blender_compat.remove_action(action)
         raise
     last = settings.start_frame + lifted.num_frames - 1
     scene.frame_start = min(scene.frame_start, settings.start_frame)
@@ -175,8 +181,8 @@ def _request(settings: GenerateSettings, rig: dict, work_dir: Path) -> runner.Re
 
 
 def _copy_atomic(source: Path, target: Path) -> Path:
-    """Copy ``source`` to ``target`` without ever leaving half a file there (``sdt_core.fileio.atomic_write``)."""
-    from sdt_core.fileio import atomic_write
+    """Copy ``source`` to ``target`` without ever leaving half a file there (``formats.atomic.atomic_write``)."""
+    from sdt_core.formats.atomic import atomic_write
 
     with source.open("rb") as f:
         return atomic_write(target, lambda out: shutil.copyfileobj(f, out))
@@ -290,7 +296,7 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
             return {"CANCELLED"}
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.1, window=context.window)
-        wm.progress_begin(0, compat.progress_scale())
+        wm.progress_begin(0, blender_compat.progress_scale())
         wm.modal_handler_add(self)
         self._status(context, "SDT: starting")
         return {"RUNNING_MODAL"}
@@ -313,7 +319,7 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
         """The bar's value for the job's progress: the stage's span of the bar, never lower than before."""
         low, high = STAGE_SPANS.get(progress.stage, (self._fraction, self._fraction))
         self._fraction = max(self._fraction, low + (high - low) * progress.fraction)
-        return int(self._fraction * (compat.progress_scale() - 1))
+        return int(self._fraction * (blender_compat.progress_scale() - 1))
 
     def modal(self, context: bpy.types.Context, event) -> set[str]:
         if event.type == "ESC":

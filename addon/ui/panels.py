@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import bpy
 
-from . import bridge, compat
+from .. import blender_compat
+from ..bake import bridge
 from .properties import get_scene_settings
 
 _DETECTIONS: dict = {}  # (armature, bone count, mode, map, file) -> Detection or error text, so drawing stays cheap
@@ -105,4 +106,4 @@ class SDT_PT_rig(bpy.types.Panel):
                 col.label(text="  " + ", ".join(detection.missing[i:i + 4]))
 
 
-__all__ = ["SDT_PT_generate", "SDT_PT_rig", "compat"]
+__all__ = ["SDT_PT_generate", "SDT_PT_rig", "blender_compat"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import bpy
 
-ADDON_PACKAGE = __package__
+ADDON_PACKAGE = __package__.rpartition(".")[0]  # the add-on's package: this module sits in its ui/
 
 
 class SDT_AddonPreferences(bpy.types.AddonPreferences):
@@ -28,4 +28,4 @@ def get_preferences(context: bpy.types.Context | None = None) -> SDT_AddonPrefer
     """The preferences, or None when the add-on was registered without being enabled (tests, scripts)."""
     context = context or bpy.context
     addon = context.preferences.addons.get(ADDON_PACKAGE)
-    return addon.preferences if addon is not None else None
+    return addon.ui.preferences if addon is not None else None

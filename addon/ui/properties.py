@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import bpy
 
-from .core_path import ensure_importable
+from ..core_link.core_path import ensure_importable
 
 _BUILTIN_ITEMS: list = []
 

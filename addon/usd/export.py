@@ -20,7 +20,9 @@ from pathlib import Path
 
 import bpy
 
-from . import compat, runner, skel_extract
+from .. import blender_compat
+from ..core_link import runner
+from . import skel_extract
 
 WRITERS = ("SDT", "BLENDER")
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
@@ -32,7 +34,7 @@ class UsdExportError(Exception):
 
 def blender_exporter_available() -> bool:
     """Blender's own USD exporter writes armatures and their animation from 4.1 on (3.4 has no exporter)."""
-    return bpy.app.version >= (4, 1, 0) and compat.has_operator("wm", "usd_export")
+    return bpy.app.version >= (4, 1, 0) and blender_compat.has_operator("wm", "usd_export")
 
 
 @dataclass(frozen=True)
@@ -74,7 +76,7 @@ def bundle_audio(audio: str, folder: Path) -> str:
             return str(target)
         target = folder / f"{source.stem}_{n}{source.suffix}"
         n += 1
-    from sdt_core.fileio import atomic_write
+    from sdt_core.formats.atomic import atomic_write
 
     with source.open("rb") as f:
         return str(atomic_write(target, lambda out: shutil.copyfileobj(f, out)))

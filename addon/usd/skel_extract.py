@@ -14,8 +14,8 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from . import compat
-from .core_path import ensure_importable
+from .. import blender_compat
+from ..core_link.core_path import ensure_importable
 
 ensure_importable()
 
@@ -126,7 +126,7 @@ def _mesh(obj: bpy.types.Object, armature_obj: bpy.types.Object, joint_index: di
     mesh.loops.foreach_get("vertex_index", indices)
     if len(counts) == 0:
         raise ExtractError(f"mesh {obj.name!r} has no faces")
-    normals = compat.corner_normals(mesh)
+    normals = blender_compat.corner_normals(mesh)
     if normals is not None:
         normal_matrix = np.linalg.inv(to_armature[:3, :3]).T
         normals = normals @ normal_matrix.T
@@ -206,7 +206,7 @@ def scene_sound(scene: bpy.types.Scene, frame_start: int, frame_end: int) -> tup
     """(file, start frame) of the sequencer's sound strip that overlaps the range first, or None."""
     if scene.sequence_editor is None:
         return None
-    sounds = [s for s in compat.sequencer_strips(scene) if getattr(s, "sound", None) is not None and not s.mute
+    sounds = [s for s in blender_compat.sequencer_strips(scene) if getattr(s, "sound", None) is not None and not s.mute
               and s.frame_final_start <= frame_end and s.frame_final_end > frame_start]
     if not sounds:
         return None

@@ -12,7 +12,7 @@ import math
 import torch
 from torch import nn
 
-from .config import AudioConfig
+from ..models.config import AudioConfig
 
 
 def _hz_to_mel(f: float) -> float:

@@ -21,15 +21,15 @@ import soundfile as sf
 import torch
 from torch import nn
 
-from .audio import load_audio
-from .checkpoint import load_model, save_model
-from .config import ModelConfig, VAEConfig
-from .generate import generate_take
-from .infer import WindowConfig, frame_to_sample, window_length
-from .models.sdt import SDTModel
-from .paths import DEFAULT_MODEL, DEMO_SPEECH
-from .takefile import save_take
-from .templates import TemplateChoice
+from ..audio.decode import load_audio
+from ..data import DEFAULT_MODEL, DEMO_SPEECH
+from ..formats.checkpoint import load_model, save_model
+from ..formats.take_file import save_take
+from ..inference.generate_file import generate_take
+from ..inference.template_choice import TemplateChoice
+from ..inference.windows import WindowConfig, frame_to_sample, window_length
+from ..models.config import ModelConfig, VAEConfig
+from ..models.sdt import SDTModel
 
 
 def _speech_file(seconds: float, folder: Path) -> Path:
@@ -93,9 +93,9 @@ def generator_flops(model: SDTModel, mel: torch.Tensor, frames: int, template: t
 
 def training_throughput(channels: int, batch_size: int = 32, steps: int = 3) -> float:
     """Clips per second of template-BP training steps (forward, backward, Adam) on random 64-frame clips."""
-    from .config import GeneratorConfig
-    from .training.config import TrainConfig
-    from .training.modules import GeneratorTraining
+    from ..models.config import GeneratorConfig
+    from ..training.config import TrainConfig
+    from ..training.modules import GeneratorTraining
 
     torch.manual_seed(0)
     model = SDTModel(ModelConfig(num_templates=4 * batch_size, generator=GeneratorConfig(channels=channels)))
@@ -125,7 +125,7 @@ def _vm_hwm_kb() -> int:
 
 def _peak_rss_mb(audio: Path, model: Path, out: Path) -> float:
     """Peak resident memory of a fresh ``sdt generate`` process on ``audio``, in MiB."""
-    code = ("import sys; from sdt_core.cli import main; from sdt_core.bench import _vm_hwm_kb; "
+    code = ("import sys; from sdt_core.cli import main; from sdt_core.cli.bench import _vm_hwm_kb; "
             "rc = main(sys.argv[1:]); print('PEAK', _vm_hwm_kb()); sys.exit(rc)")
     result = subprocess.run([sys.executable, "-c", code, "generate", str(audio), "-m", str(model), "-o", str(out),
                              "-s", "0", "-q"], capture_output=True, text=True, check=True)
@@ -134,7 +134,8 @@ def _peak_rss_mb(audio: Path, model: Path, out: Path) -> float:
 
 
 def _baseline_rss_mb(model: Path) -> float:
-    code = ("import sys; from sdt_core.checkpoint import load_model; from sdt_core.bench import _vm_hwm_kb; "
+    code = ("import sys; from sdt_core.formats.checkpoint import load_model; "
+            "from sdt_core.cli.bench import _vm_hwm_kb; "
             "load_model(sys.argv[1]); print(_vm_hwm_kb())")
     result = subprocess.run([sys.executable, "-c", code, str(model)], capture_output=True, text=True, check=True)
     return int(result.stdout.split()[-1]) / 1024

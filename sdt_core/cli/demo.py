@@ -11,12 +11,12 @@ import json
 import logging
 from pathlib import Path
 
-from .checkpoint import load_model, model_id, save_model
-from .errors import CheckpointError
-from .generate import generate_take
-from .paths import DEFAULT_MODEL, DEMO_SPEECH, SPEAKER_STATS
-from .preview import render_video
-from .takefile import save_take
+from ..data import DEFAULT_MODEL, DEMO_SPEECH, SPEAKER_STATS
+from ..errors import CheckpointError
+from ..formats.checkpoint import load_model, model_id, save_model
+from ..formats.take_file import save_take
+from ..inference.generate_file import generate_take
+from ..render.skeleton_video import render_video
 
 log = logging.getLogger(__name__)
 
@@ -31,8 +31,8 @@ def _demo_model(out: Path) -> tuple[Path, str]:
     ckpt = _REFERENCE / "sdt_bp_random.pth"
     if not ckpt.is_file():
         raise CheckpointError(f"no default model at {DEFAULT_MODEL} and no reference checkpoint at {ckpt}")
-    from .compat import load_reference
-    from .keypoints import load_reference_speaker_stats
+    from ..formats.reference_import import load_reference
+    from ..keypoints import load_reference_speaker_stats
 
     path = out / "reference_random.safetensors"
     if not path.is_file():

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .errors import CheckpointError
+from ..errors import CheckpointError
 
-DATA_DIR = Path(__file__).resolve().parent / "data"
+DATA_DIR = Path(__file__).resolve().parent
 DEMO_SPEECH = DATA_DIR / "demo_speech.wav"
 SPEAKER_STATS = DATA_DIR / "speakers_stat.json"
 DEFAULT_MODEL = DATA_DIR / "default_model.safetensors"

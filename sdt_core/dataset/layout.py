@@ -32,7 +32,7 @@ from typing import BinaryIO, Final, NamedTuple
 import numpy as np
 
 from ..errors import DataError, KeypointError
-from ..fileio import atomic_write
+from ..formats.atomic import atomic_write
 from ..keypoints import NUM_OPENPOSE_POINTS, SpeakerStats
 
 logger = logging.getLogger(__name__)

@@ -32,9 +32,9 @@ from typing import Final
 import numpy as np
 from tqdm import tqdm
 
-from ..audio import load_audio, probe_audio
+from ..audio.decode import load_audio, probe_audio
 from ..errors import ConfigError, DataError, SdtError
-from ..fileio import atomic_write
+from ..formats.atomic import atomic_write
 from ..keypoints import (
     FROM_137,
     L_SHOULDER,

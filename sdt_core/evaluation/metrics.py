@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import linalg
 
-from .errors import KeypointError
-from .keypoints import lip_opening
+from ..errors import KeypointError
+from ..keypoints import lip_opening
 
 
 def _check_pair(pred: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

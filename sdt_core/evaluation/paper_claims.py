@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .checkpoint import load_model
-from .dataset.layout import ClipRecord
+from ..dataset.layout import ClipRecord
+from ..formats.checkpoint import load_model
 
 STYLE_FACTORS = ("dominant_hand", "rest_pose")
 
@@ -65,9 +65,9 @@ def _loss_summary(run: Path) -> dict[str, float]:
 
 
 def claims_report(work: Path, generators: tuple[str, ...]) -> dict:
-    """Everything docs/paper_claims.md reports, from a finished ``bench/paper_claims.py`` run in ``work``."""
-    from .dataset.torch_data import ClipDataset
-    from .evaluate import JoinedClips, evaluate_model, plot_template_pca
+    """Everything docs/paper_claims.md reports, from a finished ``experiments/paper_claims.py`` run in ``work``."""
+    from ..dataset.torch_data import ClipDataset
+    from .report import JoinedClips, evaluate_model, plot_template_pca
 
     runs, data = work / "runs", work / "data"
     models = {v: load_model(runs / v / f"{v}.safetensors") for v in generators}

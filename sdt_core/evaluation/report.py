@@ -17,12 +17,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .checkpoint import load_model
-from .errors import CheckpointError
-from .fileio import atomic_write
-from .keypoints import SpeakerStats, coords_to_points, points_to_coords
+from ..errors import CheckpointError
+from ..formats.atomic import atomic_write
+from ..formats.checkpoint import load_model
+from ..keypoints import SpeakerStats, coords_to_points, points_to_coords
+from ..models.sdt import SDTModel
 from .metrics import frechet_template_distance, l2_distance, lip_sync_error
-from .models.sdt import SDTModel
 
 CLIP_FRAMES = 64
 
@@ -176,7 +176,7 @@ def plot_template_pca(models: dict[str, SDTModel], path: Path, labels: dict[str,
 def run_evaluation(checkpoints: list[str | Path], data_root: str | Path, speaker: str, vae_path: str | Path, *,
                    out_dir: str | Path | None = None, seed: int = 0) -> list[EvalRow]:
     """Evaluate every checkpoint; print the table; write ``results.csv``, ``results.md``, ``template_pca.png``."""
-    from .dataset.torch_data import ClipDataset
+    from ..dataset.torch_data import ClipDataset
 
     train = ClipDataset(data_root, speaker, "train")
     dev = ClipDataset(data_root, speaker, "dev", stats=train.stats)

@@ -14,10 +14,10 @@ from pathlib import Path
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save
 
-from .config import ModelConfig
-from .errors import CheckpointError, ConfigError
-from .fileio import atomic_write
-from .models.sdt import SDTModel
+from ..errors import CheckpointError, ConfigError
+from ..models.config import ModelConfig
+from ..models.sdt import SDTModel
+from .atomic import atomic_write
 
 FORMAT_NAME = "sdt-gestures-model"
 FORMAT_VERSION = 1
@@ -118,7 +118,7 @@ def load_any(path: str | Path, *, vae: str | Path | None = None) -> SDTModel:
     """Load our format, or a reference ``.pth`` (plus an optional Pose2Pose ``vae``) through the compat layer."""
     path = Path(path)
     if path.suffix == ".pth":
-        from .compat import load_reference
+        from .reference_import import load_reference
 
         return load_reference(path, vae)
     if vae is not None:

@@ -17,11 +17,11 @@ from typing import Any
 
 import torch
 
-from .config import GeneratorConfig, ModelConfig, VAEConfig
-from .errors import CheckpointError
-from .features import mel_filterbank
-from .keypoints import SpeakerStats
-from .models.sdt import SDTModel
+from ..audio.mel import mel_filterbank
+from ..errors import CheckpointError
+from ..keypoints import SpeakerStats
+from ..models.config import GeneratorConfig, ModelConfig, VAEConfig
+from ..models.sdt import SDTModel
 
 # (reference key pattern, our key); the suffix after the block name (conv.weight, norm.running_mean, ...) is kept.
 _GENERATOR_KEYS = [

@@ -29,9 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SdtError
-from .fileio import atomic_write
-from .keypoints import LAYOUT_NAME, NUM_POINTS
+from ..errors import SdtError
+from ..keypoints import LAYOUT_NAME, NUM_POINTS
+from .atomic import atomic_write
 
 FORMAT = "sdt-take"
 VERSION = 1

@@ -8,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .audio import SAMPLE_RATE, audio_sha256, probe_audio, stream_audio
-from .errors import CheckpointError
-from .infer import WindowConfig, generate_normalised
-from .models.sdt import SDTModel
-from .takefile import Take
-from .templates import TemplateChoice, resolve_template
+from ..audio.decode import SAMPLE_RATE, audio_sha256, probe_audio, stream_audio
+from ..errors import CheckpointError
+from ..formats.take_file import Take
+from ..models.sdt import SDTModel
+from .template_choice import TemplateChoice, resolve_template
+from .windows import WindowConfig, generate_normalised
 
 
 def new_seed() -> int:

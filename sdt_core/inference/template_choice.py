@@ -12,7 +12,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .errors import TemplateError
+from ..errors import TemplateError
 
 Kind = Literal["random", "row", "blend", "vector", "normal"]
 KINDS: tuple[str, ...] = ("random", "row", "blend", "vector", "normal")

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from .models.sdt import SDTModel
+from ..models.sdt import SDTModel
 
 SAMPLE_RATE = 16000
 MIN_WINDOW_FRAMES = 64  # shorter audio is padded with silence to one training-clip length, then cropped

@@ -7,13 +7,13 @@ nothing here imports bpy or mathutils, and cv2 / scipy are optional (see ``docs/
 
 from .arms import ArmLift, lift_arms
 from .head import HeadPose, estimate_head_pose, project_face
-from .io import lift_take_file, load_lifted
 from .resample import resample
 from .rig import RigMeasurements
 from .rotations import euler_to_matrix, euler_to_quaternion, matrix_to_euler, quaternion_to_matrix
 from .scale import PlaneMap, fit_plane_map
 from .smoothing import smooth_angles, smooth_tracks
 from .take import CONVENTION, LiftedTake, lift_take
+from .take_files import lift_take_file, load_lifted
 
 __all__ = ["CONVENTION", "ArmLift", "HeadPose", "LiftedTake", "PlaneMap", "RigMeasurements", "estimate_head_pose",
            "euler_to_matrix", "euler_to_quaternion", "fit_plane_map", "lift_arms", "lift_take", "lift_take_file",

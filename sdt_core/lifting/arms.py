@@ -37,8 +37,8 @@ import numpy as np
 
 from ..errors import KeypointError
 from ..keypoints import L_ELBOW, L_SHOULDER, L_WRIST, R_ELBOW, R_SHOULDER, R_WRIST
-from .dp import FORBIDDEN, viterbi
 from .rig import RigMeasurements
+from .viterbi import FORBIDDEN, viterbi
 
 SIDES: Final = ("right", "left")  # side index 0, 1 everywhere in lifting
 ARM_POINTS: Final = ((R_SHOULDER, R_ELBOW, R_WRIST), (L_SHOULDER, L_ELBOW, L_WRIST))

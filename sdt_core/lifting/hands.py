@@ -35,8 +35,8 @@ from typing import Final
 
 import numpy as np
 
-from .dp import viterbi
 from .inputs import interpolate_invalid
+from .viterbi import viterbi
 
 FINGERS: Final = ("thumb", "index", "middle", "ring", "pinky")
 JOINTS: Final = ("MCP", "PIP", "DIP")  # thumb: CMC, MCP, IP

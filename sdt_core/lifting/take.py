@@ -23,7 +23,7 @@ from typing import Any, Final
 import numpy as np
 
 from ..errors import KeypointError
-from ..fileio import atomic_write
+from ..formats.atomic import atomic_write
 from ..keypoints import L_WRIST, LEFT_HAND, R_SHOULDER, RIGHT_HAND
 from .arms import SIDES, ArmLift, lift_arms
 from .face import BROW_RANGE, JAW_MAX_DEG, brow_raise, eye_closure, jaw_angle, lip_gap

@@ -1,4 +1,5 @@
-"""Files in, files out: lift a take file (or :class:`~sdt_core.takefile.Take`) onto a rig and write the tracks.
+"""Files in, files out: lift a take file (or :class:`~sdt_core.formats.take_file.Take`) onto a rig and write the
+tracks.
 
 This is the call the worker process makes (``sdt_core.worker``): the add-on sends a rig as
 :meth:`RigMeasurements.to_dict`, and reads back ``<take>.lifted.npz`` with :meth:`LiftedTake.from_npz`.
@@ -10,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import KeypointError
-from ..takefile import Take, load_take
+from ..formats.take_file import Take, load_take
 from .resample import resample
 from .rig import RigMeasurements
 from .take import LiftedTake, lift_take

@@ -9,7 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..config import GeneratorConfig
+from .config import GeneratorConfig
 from .layers import ConvNormAct, Head1d, upsample_to
 
 

@@ -6,12 +6,12 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..config import ModelConfig
+from ..audio.mel import MelSpectrogram
 from ..errors import TemplateError
-from ..features import MelSpectrogram
 from ..keypoints import SpeakerStats, coords_to_points
+from .config import ModelConfig
 from .generator import Generator
-from .templates import TemplateBank
+from .template_bank import TemplateBank
 from .vae import PoseDecoder, PoseEncoder
 
 

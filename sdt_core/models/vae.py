@@ -12,7 +12,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..config import VAEConfig
+from .config import VAEConfig
 from .layers import ConvNormAct, Head1d, upsample_to
 
 

@@ -12,9 +12,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from . import keypoints as kp
-from .errors import SdtError
-from .takefile import Take
+from .. import keypoints as kp
+from ..errors import SdtError
+from ..formats.take_file import Take
 
 BODY_COLOUR = (25, 175, 25)  # BGR
 FACE_COLOUR = (100, 100, 100)

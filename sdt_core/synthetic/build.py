@@ -33,9 +33,9 @@ from typing import Final
 import numpy as np
 import soundfile as sf
 
-from ..audio import load_audio
+from ..audio.decode import load_audio
 from ..errors import AudioError, DataError
-from ..fileio import atomic_write
+from ..formats.atomic import atomic_write
 from .prosody import FPS, SAMPLE_RATE, extract_prosody, frame_bounds, num_frames
 from .speaker import SpeakerRig, StyleSegment, default_rig, sample_style, synthesize_pose
 

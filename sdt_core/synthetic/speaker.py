@@ -29,6 +29,7 @@ from typing import Final
 import numpy as np
 from scipy import ndimage
 
+from ..data import SPEAKER_STATS
 from ..keypoints import (
     FACE_OFFSET,
     FROM_137,
@@ -52,7 +53,6 @@ from ..keypoints import (
     load_reference_speaker_stats,
     to_global,
 )
-from ..paths import SPEAKER_STATS
 from .prosody import FPS, Prosody, extract_prosody
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -23,10 +23,10 @@ import torch.distributed as dist
 from torch import nn
 from torch.utils.data import DataLoader
 
-from ..checkpoint import load_model, save_model
 from ..errors import CheckpointError, ConfigError, DataError
-from ..fileio import atomic_write
-from ..metrics import l2_distance, lip_sync_error
+from ..evaluation.metrics import l2_distance, lip_sync_error
+from ..formats.atomic import atomic_write
+from ..formats.checkpoint import load_model, save_model
 from ..models.sdt import SDTModel
 from .config import TrainConfig, config_from_dict
 from .modules import CLIP_FRAMES, build_model, training_module

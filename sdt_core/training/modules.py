@@ -8,10 +8,10 @@ import torch
 import torch.distributed as dist
 from torch import nn
 
-from ..config import GeneratorConfig, ModelConfig, VAEConfig
 from ..keypoints import SpeakerStats
+from ..models.config import GeneratorConfig, ModelConfig, VAEConfig
 from ..models.sdt import SDTModel
-from ..models.templates import batch_kl
+from ..models.template_bank import batch_kl
 from ..models.vae import PoseVAE
 from .config import TrainConfig
 

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SdtError
-from ..fileio import atomic_write
+from ..formats.atomic import atomic_write
 
 SCENE_FORMAT = "sdt-skel-scene"
 SCENE_VERSION = 1

@@ -24,7 +24,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import SdtError
-from ..fileio import _umask
+from ..formats.atomic import _umask
 from .scene import SkelScene, unique_name, usd_identifier
 
 SUFFIXES = (".usd", ".usda", ".usdc")

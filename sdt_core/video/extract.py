@@ -11,8 +11,9 @@ Pipeline (``docs/video_prepare.md``):
 3. MediaPipe Holistic on each chosen frame (RGB), in order, so it can track (:mod:`.holistic`).
 4. Landmarks -> OpenPose-137 pixels with confidences (:mod:`.mapping`); a frame with no pose is
    ``frames_missing``.
-5. Audio: a separate speech file (``audio=``, any format ``sdt_core.audio`` reads) or, without one, the video's own
-   audio track when PyAV (``av``) is importable; written as 16 kHz mono 16-bit ``<video_id>.wav`` from frame 0.
+5. Audio: a separate speech file (``audio=``, any format ``sdt_core.audio.decode`` reads) or, without one, the
+   video's own audio track when PyAV (``av``) is importable; written as 16 kHz mono 16-bit ``<video_id>.wav`` from
+   frame 0.
 
 Everything is written atomically (the audio first, then the npz, then ``<video_id>.extract.json``, the report), so
 an interrupted run never leaves a half file and ``prepare`` only ever sees complete pairs.
@@ -34,7 +35,7 @@ from typing import TYPE_CHECKING, BinaryIO, Final, Protocol
 import numpy as np
 
 from ..errors import DataError, SdtError
-from ..fileio import atomic_write
+from ..formats.atomic import atomic_write
 
 if TYPE_CHECKING:
     from .mapping import HolisticLandmarks
@@ -42,7 +43,7 @@ if TYPE_CHECKING:
 # Importing this module stays cheap (numpy and the standard library: the command line builds its options from
 # add_arguments); audio, OpenCV, tqdm, the mapping and mediapipe are imported where they are used.
 FPS: Final = 15  # the raw-video rate prepare needs, sdt_core.dataset.layout.FPS (a test checks they agree)
-SAMPLE_RATE: Final = 16000  # sdt_core.audio.SAMPLE_RATE (a test checks)
+SAMPLE_RATE: Final = 16000  # sdt_core.audio.decode.SAMPLE_RATE (a test checks)
 
 logger = logging.getLogger(__name__)
 
@@ -242,7 +243,7 @@ def _decode_track(av: object, container: object, video: Path) -> Generator[np.nd
         if container.streams.video and container.streams.video[0].start_time is not None:
             v = container.streams.video[0]
             video_start = float(v.start_time * v.time_base)
-        # resample only: the channels are averaged here, as sdt_core.audio does (FFmpeg's downmix weighs them)
+        # resample only: the channels are averaged here, as sdt_core.audio.decode does (FFmpeg's downmix weighs them)
         resampler = av.AudioResampler(format="fltp", rate=SAMPLE_RATE)
         skip = None  # samples to drop (audio starts before the first video frame) or, if negative, to pad
 
@@ -308,7 +309,7 @@ def extract_raw_video(video_path: str | Path, raw_dir: str | Path, video_id: str
     frame each output frame is), ``detected`` ``(N, 4)`` bool (pose, face, left hand, right hand),
     ``source_fps`` and ``image_size`` (width, height).
     """
-    from ..audio import stream_audio
+    from ..audio.decode import stream_audio
 
     started = time.perf_counter()
     video_path, raw_dir = Path(video_path), Path(raw_dir)

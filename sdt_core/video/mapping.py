@@ -94,8 +94,8 @@ BODY25_FROM_POSE33: Final[tuple[tuple[int, ...], ...]] = (
 )
 
 # Face-70 points 0-67 (dlib / OpenPose order) -> MediaPipe face-mesh index. Written for this project and checked on
-# real meshes (tests/test_video_mapping.py, tests/test_video_extract.py): the jaw indices are spaced evenly along
-# the mesh's face oval, as dlib's jaw points are; the others are the mesh's brow, nose, eye and lip landmarks.
+# real meshes (tests/core/video/test_mapping.py, tests/core/video/test_extract.py): the jaw indices are spaced evenly
+# along the mesh's face oval, as dlib's jaw points are; the others are the mesh's brow, nose, eye and lip landmarks.
 # "Right" is the person's right (image left in a non-mirrored video): mesh 33 is the right eye's outer corner.
 FACE68_FROM_MESH: Final = (
     # 0-16 jaw, from the person's right temple (image left) over the chin (8 = 152) to the left temple

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import SdtError
+from ..errors import SdtError
 
 TASK_GENERATE = "generate"
 TASK_WRITE_USD = "write_usd"
@@ -132,11 +132,11 @@ def run_request(request: WorkerRequest, progress: Callable[[str, int, int], None
     ``progress(stage, done, total)`` reports each step: JSON lines on stdout by default; the add-on's in-process
     mode passes its own.
     """
-    from .checkpoint import load_model, model_id
-    from .generate import generate_take
-    from .paths import resolve_model_path
-    from .takefile import save_take
-    from .templates import TemplateChoice
+    from ..data import resolve_model_path
+    from ..formats.checkpoint import load_model, model_id
+    from ..formats.take_file import save_take
+    from ..inference.generate_file import generate_take
+    from ..inference.template_choice import TemplateChoice
 
     model_file = resolve_model_path(request.model or None)
     progress("loading model", 0, 1)
@@ -146,7 +146,7 @@ def run_request(request: WorkerRequest, progress: Callable[[str, int, int], None
                          progress=lambda done, total: progress("generating", done, total))
     out = save_take(take, request.output)
     if request.rig is not None:
-        from .lifting.io import lift_take_file
+        from ..lifting.take_files import lift_take_file
 
         progress("lifting", 0, 1)
         lift_take_file(take, request.rig, out.with_suffix(".lifted.npz"), fps=request.fps or take.fps,
@@ -160,8 +160,8 @@ def write_usd_request(scene_path: str | Path, output: str | Path,
 
     The add-on calls this in-process where its Python has ``pxr`` and through the worker otherwise.
     """
-    from .usdskel.scene import SkelScene
-    from .usdskel.writer import write_usd
+    from ..usdskel.scene import SkelScene
+    from ..usdskel.writer import write_usd
 
     progress("writing USD", 0, 1)
     out = write_usd(SkelScene.load(scene_path), output)

@@ -2,10 +2,9 @@ import numpy as np
 import pytest
 
 from sdt_core import keypoints as kp
+from sdt_core.data import SPEAKER_STATS
 from sdt_core.errors import KeypointError
-from sdt_core.paths import SPEAKER_STATS
-
-from .conftest import REFERENCE
+from tests.conftest import REFERENCE
 
 
 def test_layout_tables_cover_121_points_once():

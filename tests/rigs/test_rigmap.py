@@ -21,8 +21,7 @@ from rigs.rigmap import (
     match_map,
     parse_map,
 )
-
-from .conftest import FIXTURES, REPO
+from tests.conftest import FIXTURES, REPO
 
 FIXTURE_BONES = json.loads((FIXTURES / "rigs" / "rigs_bones.json").read_text())
 MAP_FILES = sorted(MAPS_DIR.glob("*.json"))

@@ -1,4 +1,5 @@
-"""addon/numpy_provider.py (bpy-free): which numpy builds fit, and the folder that holds only the lent numpy."""
+"""addon/core_link/numpy_provider.py (bpy-free): which numpy builds fit, and the folder that holds only the lent
+numpy."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from pathlib import Path
 
 import numpy
 
-from addon import numpy_provider
+from addon.core_link import numpy_provider
 
 
 def _info(**change):

@@ -1,4 +1,4 @@
-"""Tests of sdt_core.audio: real speech fixtures in every supported format, synthetic tones, and every failure."""
+"""Tests of sdt_core.audio.decode: real speech fixtures in every supported format, synthetic tones, every failure."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from sdt_core.audio import (
+from sdt_core.audio.decode import (
     SAMPLE_RATE,
     AudioInfo,
     audio_sha256,
@@ -20,8 +20,8 @@ from sdt_core.audio import (
     stream_audio,
 )
 from sdt_core.errors import AudioError
+from tests.conftest import SPEECH
 
-SPEECH = Path(__file__).resolve().parents[1].parent / "shared" / "fixtures" / "speech"
 DEMO_WAV = SPEECH / "sdt_demo_audio.wav"
 ARCTIC_WAV = SPEECH / "arctic" / "arctic_a0007.wav"
 LIBRI_FLAC = SPEECH / "librispeech" / "librispeech_test-other" / "1688" / "1688-142285-0000.flac"

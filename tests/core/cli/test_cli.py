@@ -7,11 +7,10 @@ import sys
 import numpy as np
 import pytest
 
-from sdt_core.cli import main
-from sdt_core.paths import DEMO_SPEECH
-from sdt_core.takefile import load_take
-
-from .conftest import REFERENCE, SPEECH
+from sdt_core.cli.commands import main
+from sdt_core.data import DEMO_SPEECH
+from sdt_core.formats.take_file import load_take
+from tests.conftest import REFERENCE, SPEECH
 
 OGG = SPEECH / "rhubarb" / "en_male_electricity.ogg"  # 1.07 s, Vorbis, 44.1 kHz
 

@@ -4,14 +4,13 @@ import json
 
 import pytest
 
-from sdt_core.checkpoint import load_model
+from sdt_core.data import DATA_DIR, DEFAULT_MODEL
 from sdt_core.dataset.prepare import PrepareConfig, prepare_speaker
 from sdt_core.dataset.torch_data import ClipDataset
-from sdt_core.evaluate import JoinedClips, evaluate_model
-from sdt_core.paths import DATA_DIR, DEFAULT_MODEL
+from sdt_core.evaluation.report import JoinedClips, evaluate_model
+from sdt_core.formats.checkpoint import load_model
 from sdt_core.synthetic.build import build_benchmark
-
-from .conftest import FIXTURES
+from tests.conftest import FIXTURES
 
 CARD = DATA_DIR / "default_model.json"
 pytestmark = pytest.mark.skipif(not DEFAULT_MODEL.is_file(), reason="no default model is shipped yet")

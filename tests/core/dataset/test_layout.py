@@ -17,8 +17,7 @@ from sdt_core.dataset.layout import CLIP_SAMPLES, MAX_PAD_SAMPLES, ClipRecord, c
 from sdt_core.dataset.torch_data import ClipDataset
 from sdt_core.errors import DataError
 from sdt_core.keypoints import SpeakerStats, from_openpose137, to_hierarchical
-
-from .conftest import FIXTURES, SPEECH
+from tests.conftest import FIXTURES, SPEECH
 
 OPENPOSE_FIXTURE = FIXTURES / "pose" / "openpose.pose"
 LIBRISPEECH = sorted((SPEECH / "librispeech" / "librispeech_test-other").glob("*/*.flac"))

@@ -11,14 +11,13 @@ import pytest
 import soundfile as sf
 import soxr
 
-from sdt_core.audio import load_audio
+from sdt_core.audio.decode import load_audio
 from sdt_core.dataset import layout, prepare
 from sdt_core.dataset.prepare import DropReason, PrepareConfig, classify_frames, rescale_shoulder_width
 from sdt_core.dataset.torch_data import ClipDataset
 from sdt_core.errors import ConfigError, DataError
 from sdt_core.keypoints import REFERENCE_SHOULDER_WIDTH_PX, from_openpose137, shoulder_width, to_hierarchical
-
-from .test_dataset_layout import ping_pong, real_poses_15fps, real_speech
+from tests.core.dataset.test_layout import ping_pong, real_poses_15fps, real_speech
 
 GOOD = slice(18, 49)  # the frames of the fixture (at 15 fps) in which every used point is detected
 SPEAKER = "spk"

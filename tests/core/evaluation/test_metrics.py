@@ -3,11 +3,10 @@ import json
 import numpy as np
 import pytest
 
-from sdt_core import metrics
 from sdt_core.errors import KeypointError
+from sdt_core.evaluation import metrics
 from sdt_core.keypoints import coords_to_points
-
-from .conftest import REFERENCE
+from tests.conftest import REFERENCE
 
 EXPECTED = json.loads((REFERENCE / "expected_metrics.json").read_text())
 

@@ -5,11 +5,10 @@ import numpy as np
 import pytest
 import torch
 
-from sdt_core.checkpoint import FORMAT_VERSION, load_any, load_model, model_id, read_header, save_model
-from sdt_core.config import ModelConfig
 from sdt_core.errors import CheckpointError, ConfigError
-
-from .conftest import REFERENCE
+from sdt_core.formats.checkpoint import FORMAT_VERSION, load_any, load_model, model_id, read_header, save_model
+from sdt_core.models.config import ModelConfig
+from tests.conftest import REFERENCE
 
 
 def test_round_trip_keeps_weights_config_and_outputs(tmp_path, reference_model):

@@ -8,11 +8,10 @@ import numpy as np
 import pytest
 import torch
 
-from sdt_core import compat
+from sdt_core.audio.mel import MelSpectrogram, mel_filterbank
 from sdt_core.errors import CheckpointError
-from sdt_core.features import MelSpectrogram, mel_filterbank
-
-from .conftest import REFERENCE
+from sdt_core.formats import reference_import
+from tests.conftest import REFERENCE
 
 CASES = [(0, "row0"), (0, "row3"), (0, "zero"), (0, "vaemu2"), (1, "row0"), (1, "row3"), (1, "zero")]
 
@@ -33,7 +32,7 @@ def _template(model, case: str) -> torch.Tensor:
 @pytest.fixture(scope="module")
 def bp_model():
     """The SDT-BP checkpoint alone: its embedded pose encoder has the drifted BN statistics."""
-    return compat.load_reference(REFERENCE / "sdt_bp_random.pth")
+    return reference_import.load_reference(REFERENCE / "sdt_bp_random.pth")
 
 
 def test_mel_front_end_matches_reference_mels():
@@ -104,8 +103,8 @@ def test_sdt_vae_generator_takes_the_vae_table(tmp_path):
     vae_gen = tmp_path / "voice2pose_sdt_vae.pth"
     torch.save(ckpt, vae_gen)
     with pytest.raises(CheckpointError, match="Pose2Pose checkpoint"):
-        compat.load_reference(vae_gen)
-    model = compat.load_reference(vae_gen, REFERENCE / "pose2pose_random.pth")
+        reference_import.load_reference(vae_gen)
+    model = reference_import.load_reference(vae_gen, REFERENCE / "pose2pose_random.pth")
     vae = torch.load(REFERENCE / "pose2pose_random.pth", weights_only=True)["model_state_dict"]
     assert model.config.template_kind == "vae"
     assert torch.equal(model.template_table(), vae["module.clip_code_mu"])
@@ -133,7 +132,7 @@ def test_gpu_saved_checkpoint_loads_on_cpu(tmp_path):
     _retag_storages(REFERENCE / "sdt_bp_random.pth", path, b"cuda:0")
     with pytest.raises(RuntimeError, match="CUDA"):
         torch.load(path, weights_only=True)  # what a loader without map_location runs into
-    model = compat.load_reference(path)
+    model = reference_import.load_reference(path)
     assert next(model.parameters()).device.type == "cpu"
     np.testing.assert_array_equal(model.template_table().numpy(), np.load(REFERENCE / "template_table.npy"))
 
@@ -143,18 +142,18 @@ def test_reference_files_are_never_unpickled_unsafely(tmp_path):
     evil = tmp_path / "evil.pth"
     torch.save({"model_state_dict": {"x": torch.zeros(1)}, "payload": shutil.which}, evil)
     with pytest.raises(CheckpointError, match="weights_only"):
-        compat.load_reference(evil)
+        reference_import.load_reference(evil)
 
 
 def test_bad_reference_files_are_reported(tmp_path):
     """Missing files, foreign files and swapped checkpoint roles give clear errors."""
     with pytest.raises(CheckpointError, match="not found"):
-        compat.load_reference(tmp_path / "missing.pth")
+        reference_import.load_reference(tmp_path / "missing.pth")
     junk = tmp_path / "junk.pth"
     junk.write_text(json.dumps({"not": "torch"}))
     with pytest.raises(CheckpointError, match="cannot read"):
-        compat.load_reference(junk)
+        reference_import.load_reference(junk)
     with pytest.raises(CheckpointError, match="no generator weights"):
-        compat.load_reference(REFERENCE / "pose2pose_random.pth")
+        reference_import.load_reference(REFERENCE / "pose2pose_random.pth")
     with pytest.raises(CheckpointError, match="no pose VAE weights"):
-        compat.load_reference(REFERENCE / "sdt_bp_random.pth", REFERENCE / "sdt_bp_random.pth")
+        reference_import.load_reference(REFERENCE / "sdt_bp_random.pth", REFERENCE / "sdt_bp_random.pth")

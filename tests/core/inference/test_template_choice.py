@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from sdt_core.errors import TemplateError
-from sdt_core.templates import TemplateChoice, resolve_template
+from sdt_core.inference.template_choice import TemplateChoice, resolve_template
 
 TABLE = np.arange(8 * 4, dtype=np.float32).reshape(8, 4)
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from sdt_core.audio import load_audio
-from sdt_core.infer import (
+from sdt_core.audio.decode import load_audio
+from sdt_core.inference.windows import (
     MIN_WINDOW_FRAMES,
     WindowConfig,
     _run_window,
@@ -16,8 +16,7 @@ from sdt_core.infer import (
     generate_normalised,
     window_length,
 )
-
-from .conftest import REFERENCE, SPEECH
+from tests.conftest import REFERENCE, SPEECH
 
 
 def _speech(seconds: float) -> np.ndarray:

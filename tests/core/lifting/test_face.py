@@ -16,8 +16,7 @@ from sdt_core.lifting.rotations import (
     rodrigues,
     slerp,
 )
-
-from .test_lifting import TAKES, a_pose_rig, lifted, synthetic_keypoints
+from tests.core.lifting.test_take import TAKES, a_pose_rig, lifted, synthetic_keypoints
 
 # ---------------------------------------------------------------------------------------------------------------
 # Rotation conventions

@@ -8,8 +8,7 @@ import pytest
 from sdt_core.keypoints import LEFT_HAND
 from sdt_core.lifting.hands import THUMB_MAX_DEG, curl_limits, fit_hand, synthesize_hand
 from sdt_core.lifting.rotations import rodrigues
-
-from .test_lifting import TAKES, lifted, openpose_take
+from tests.core.lifting.test_take import TAKES, lifted, openpose_take
 
 # Camera-from-hand rotation of a hand held up, fingers to the image top, palm toward the camera (camera axes:
 # x right, y down, z away; hand axes: x to the thumb, y to the fingers, z out of the palm).

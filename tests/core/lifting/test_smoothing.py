@@ -8,8 +8,7 @@ import pytest
 from sdt_core.errors import KeypointError
 from sdt_core.keypoints import L_WRIST, R_SHOULDER
 from sdt_core.lifting import lift_take, smooth_angles, smooth_tracks
-
-from .test_lifting import a_pose_rig, demo_keypoints, lifted, synthetic_keypoints
+from tests.core.lifting.test_take import a_pose_rig, demo_keypoints, lifted, synthetic_keypoints
 
 METHODS = ("gaussian", "savgol")
 

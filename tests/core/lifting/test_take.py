@@ -18,21 +18,11 @@ import numpy as np
 import pytest
 
 from sdt_core.errors import KeypointError
-from sdt_core.keypoints import (
-    FROM_137,
-    L_ELBOW,
-    L_SHOULDER,
-    L_WRIST,
-    R_ELBOW,
-    R_SHOULDER,
-    R_WRIST,
-    from_openpose137,
-)
+from sdt_core.keypoints import FROM_137, L_ELBOW, L_SHOULDER, L_WRIST, R_ELBOW, R_SHOULDER, R_WRIST, from_openpose137
 from sdt_core.lifting import LiftedTake, RigMeasurements, fit_plane_map, lift_take, resample
 from sdt_core.lifting.arms import FLIP_DEPTH
-
-from .conftest import FIXTURES, REFERENCE, REPO, SPEECH
-from .test_dataset_layout import read_openpose_fixture
+from tests.conftest import FIXTURES, REFERENCE, REPO, SPEECH
+from tests.core.dataset.test_layout import read_openpose_fixture
 
 RIGS = FIXTURES / "rigs"
 
@@ -43,7 +33,7 @@ RIGS = FIXTURES / "rigs"
 @functools.cache
 def synthetic_keypoints() -> np.ndarray:
     """The benchmark speaker on ARCTIC a0007: ``(60, 121, 2)`` at 15 fps."""
-    from sdt_core.audio import load_audio
+    from sdt_core.audio.decode import load_audio
     from sdt_core.synthetic.speaker import synthesize_speaker
 
     take = synthesize_speaker(load_audio(SPEECH / "arctic" / "arctic_a0007.wav"), 0)
@@ -64,10 +54,10 @@ def demo_keypoints() -> np.ndarray:
 
     ``(180, 121, 2)`` at 15 fps; the weights are random, so this is noisy motion at the right scale.
     """
-    from sdt_core.compat import load_reference
-    from sdt_core.generate import generate_take
+    from sdt_core.data import DEMO_SPEECH, SPEAKER_STATS
+    from sdt_core.formats.reference_import import load_reference
+    from sdt_core.inference.generate_file import generate_take
     from sdt_core.keypoints import load_reference_speaker_stats
-    from sdt_core.paths import DEMO_SPEECH, SPEAKER_STATS
 
     stats = load_reference_speaker_stats(SPEAKER_STATS, "oliver")
     model = load_reference(REFERENCE / "sdt_bp_random.pth", speaker=stats, name="reference-random")
@@ -508,8 +498,8 @@ def test_lifting_runs_without_scipy_or_cv2(tmp_path):
 
 def test_a_take_file_is_lifted_to_the_scene_rate(tmp_path):
     """lift_take_file reads a take file and a rig dict, and writes tracks at the scene's 24 fps that load back."""
+    from sdt_core.formats.take_file import Take, save_take
     from sdt_core.lifting import lift_take_file, load_lifted
-    from sdt_core.takefile import Take, save_take
 
     take = Take(keypoints=synthetic_keypoints(), fps=15.0, template=np.zeros(0), template_info={}, model_id="m",
                 audio_sha256="", audio_name="arctic_a0007.wav", duration=4.0)

@@ -20,8 +20,7 @@ from sdt_core.lifting.posing import (
 from sdt_core.lifting.rotations import euler_to_matrix, euler_to_quaternion, quaternion_to_matrix
 from sdt_core.lifting.smoothing import smooth_seconds
 from sdt_core.lifting.torso import NECK_DEPTH, ROLL_SHARE, TORSO_LIMITS_DEG, TORSO_SIGMA_S, torso_angles
-
-from .test_lifting import a_pose_rig, lifted, synthetic_keypoints
+from tests.core.lifting.test_take import a_pose_rig, lifted, synthetic_keypoints
 
 FPS = 30.0
 WIDTH = 200.0  # px between the shoulders

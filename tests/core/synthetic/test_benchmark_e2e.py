@@ -5,12 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from sdt_core.analysis import clip_styles, style_probe
-from sdt_core.cli import main
+from sdt_core.cli.commands import main
 from sdt_core.dataset.layout import read_index
+from sdt_core.evaluation.paper_claims import clip_styles, style_probe
 from sdt_core.synthetic.build import build_benchmark
-
-from .conftest import FIXTURES
+from tests.conftest import FIXTURES
 
 READERS = ("1688", "1998", "2033")  # three LibriSpeech test-other readers, ~75 s of speech each
 TINY = ["--set=channels=16", "--set=batch_size=8", "--set=epochs=1", "--set=max_steps=12", "--set=log_every=4"]

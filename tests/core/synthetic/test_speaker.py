@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sdt_core.audio import SAMPLE_RATE, load_audio
+from sdt_core.audio.decode import SAMPLE_RATE, load_audio
 from sdt_core.errors import DataError
 from sdt_core.keypoints import L_WRIST, R_WRIST, from_openpose137, lip_opening
 from sdt_core.synthetic import (
@@ -27,8 +27,8 @@ from sdt_core.synthetic import (
     synthesize_speaker,
 )
 from sdt_core.synthetic.speaker import synthesize_pose
+from tests.conftest import FIXTURES
 
-FIXTURES = Path(__file__).resolve().parents[1].parent / "shared" / "fixtures"
 LIBRI = FIXTURES / "speech" / "librispeech"
 UTT_A = LIBRI / "librispeech_test-other" / "1688" / "1688-142285-0000.flac"
 UTT_B = LIBRI / "librispeech_test-other" / "533" / "533-1066-0000.flac"

@@ -11,14 +11,13 @@ import numpy as np
 import pytest
 import torch
 
-from sdt_core.checkpoint import load_model
 from sdt_core.dataset.prepare import prepare_speaker
 from sdt_core.errors import ConfigError, DataError
+from sdt_core.formats.checkpoint import load_model
 from sdt_core.training.config import load_config
 from sdt_core.training.loop import train
 from sdt_core.training.sampler import GlobalBatchSampler
-
-from .test_prepare import _write_raw
+from tests.core.dataset.test_prepare import _write_raw
 
 SMALL = ["channels=16", "batch_size=8", "log_every=1", "data.speaker=spk"]
 
@@ -140,7 +139,8 @@ def test_two_process_ddp_matches_one_process(tmp_path, data_root):
     torchrun = shutil.which("torchrun", path=str(Path(sys.executable).parent)) or "torchrun"
     cmd = [torchrun, "--standalone", "--nproc_per_node", "2", "-m", "sdt_core", "train", "-q"]
     cmd += [f"--set={a}" for a in [*args, f"out_dir={tmp_path / 'two'}"]]
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    # TMPDIR: torchrun's own torchelastic_* folder goes under tmp_path, removed with it
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "TMPDIR": str(tmp_path)}
     result = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
     a, b = _weights(one), _weights(tmp_path / "two" / "bp.safetensors")

@@ -15,13 +15,12 @@ from pxr import Sdf, Usd, UsdGeom, UsdMedia, UsdSkel, UsdUtils
 
 from rigs.default_mesh import body
 from rigs.default_skeleton import skeleton
-from sdt_core.cli import main as cli_main
+from sdt_core.cli.commands import main as cli_main
 from sdt_core.errors import SdtError
 from sdt_core.usdskel import SkelMesh, SkelScene, joint_paths, usd_identifier, writer
 from sdt_core.usdskel.readback import compliance, read_joint_transforms
 from sdt_core.usdskel.writer import audio_asset_path, write_usd
-
-from .conftest import REPO
+from tests.conftest import REPO
 
 DEMO_WAV = REPO / "sdt_core" / "data" / "demo_speech.wav"
 FRAMES = np.arange(1, 6)
@@ -468,7 +467,7 @@ def test_worker_writes_usd_end_to_end(scene, tmp_path):
 
 
 def test_worker_request_kinds(tmp_path):
-    from sdt_core.worker import UsdRequest, WorkerRequest, read_request
+    from sdt_core.worker.serve import UsdRequest, WorkerRequest, read_request
 
     request = tmp_path / "req.json"
     request.write_text(json.dumps({"audio": "a.wav", "output": "t.npz"}))

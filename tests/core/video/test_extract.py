@@ -1,7 +1,8 @@
 """Video -> raw video with the real MediaPipe Holistic (sdt_core.video.extract), on the fixture video.
 
 Needs mediapipe, which lives in its own environment: ``bash scripts/pose_env.sh`` then
-``.venv-pose/bin/python -m pytest tests/test_video_extract.py tests/test_video_mapping.py -q``. Skipped elsewhere.
+``.venv-pose/bin/python -m pytest tests/core/video/test_extract.py tests/core/video/test_mapping.py -q``.
+Skipped elsewhere.
 
 The video (``shared/fixtures/pose/test_video.mp4``: 540 × 720, 58 frames at 29.92 fps, no audio track) shows an
 identifiable signer: it is used here only, never in docs or images. Its speech is a real recording instead, CMU
@@ -28,9 +29,8 @@ from sdt_core.dataset.prepare import DropReason, PrepareConfig, classify_frames,
 from sdt_core.errors import DataError
 from sdt_core.video import extract
 from sdt_core.video.mapping import FACE68_FROM_MESH, HolisticLandmarks, read_pose_file
-
-from .conftest import FIXTURES, SPEECH
-from .test_video_mapping import (
+from tests.conftest import FIXTURES, SPEECH
+from tests.core.video.test_mapping import (
     GROUPS,
     face_conventions,
     normalise_face,

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from sdt_core.audio import load_audio
+from sdt_core.audio.decode import load_audio
 from sdt_core.dataset.prepare import DropReason, PrepareConfig, classify_frames, load_raw_video, prepare_speaker
 from sdt_core.errors import DataError, KeypointError
 from sdt_core.keypoints import FROM_137, NUM_OPENPOSE_POINTS
@@ -35,8 +35,7 @@ from sdt_core.video.mapping import (
     read_pose_file,
     to_openpose137,
 )
-
-from .conftest import FIXTURES, REPO
+from tests.conftest import FIXTURES, REPO
 
 POSE_DIR = FIXTURES / "pose"
 HEADERS = json.loads((POSE_DIR / "pose_headers.json").read_text())
@@ -179,7 +178,7 @@ def test_read_pose_file_matches_the_fixture_headers(name):
 
 
 def test_read_pose_file_v0_agrees_with_the_layout_tests_reader():
-    from .test_dataset_layout import read_openpose_fixture
+    from tests.core.dataset.test_layout import read_openpose_fixture
 
     theirs, fps = read_openpose_fixture()
     pf = read_pose_file(POSE_DIR / "openpose.pose")
@@ -600,7 +599,7 @@ def test_cli_without_mediapipe_says_how_to_install(replayed, tmp_path, capsys):
 
 
 def test_extract_constants_and_a_cheap_import():
-    from sdt_core.audio import SAMPLE_RATE
+    from sdt_core.audio.decode import SAMPLE_RATE
     from sdt_core.dataset.layout import FPS
 
     assert extract.FPS == FPS and extract.SAMPLE_RATE == SAMPLE_RATE
@@ -617,10 +616,10 @@ def _options(parser: argparse.ArgumentParser) -> list[tuple[tuple[str, ...], str
 
 
 def test_sdt_prepare_video_has_the_extractors_options():
-    from sdt_core import cli
+    from sdt_core.cli import commands as cli
 
     subs = [a for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
     command = subs[0].choices.get("prepare-video") if subs else None
     if command is None:
-        pytest.skip("`sdt prepare-video` is not wired into sdt_core/cli.py yet")
+        pytest.skip("`sdt prepare-video` is not wired into sdt_core/cli/commands.py yet")
     assert _options(command) == _options(extract.add_arguments(argparse.ArgumentParser()))

@@ -6,16 +6,16 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 
-from sdt_core import worker
-from sdt_core.paths import DEFAULT_MODEL
-from sdt_core.takefile import load_take
+from sdt_core.data import DEFAULT_MODEL
+from sdt_core.formats.take_file import load_take
+from sdt_core.worker import serve as worker
+from tests.conftest import REPO
+from tests.conftest import SPEECH as SPEECH_DIR
 
-REPO = Path(__file__).resolve().parents[1]
-SPEECH = REPO.parent / "shared" / "fixtures" / "speech" / "arctic" / "arctic_a0007.wav"
+SPEECH = SPEECH_DIR / "arctic" / "arctic_a0007.wav"
 
 
 def _serve(lines: list[dict | str], *extra: str) -> tuple[list[dict], subprocess.CompletedProcess]:

@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import SdtError
+from ..errors import SdtError
 
 log = logging.getLogger("sdt")
 
@@ -17,12 +17,12 @@ log = logging.getLogger("sdt")
 def cmd_generate(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from .checkpoint import load_model, model_id
-    from .generate import generate_take
-    from .infer import WindowConfig
-    from .paths import resolve_model_path
-    from .takefile import save_take
-    from .templates import TemplateChoice
+    from ..data import resolve_model_path
+    from ..formats.checkpoint import load_model, model_id
+    from ..formats.take_file import save_take
+    from ..inference.generate_file import generate_take
+    from ..inference.template_choice import TemplateChoice
+    from ..inference.windows import WindowConfig
 
     model_file = resolve_model_path(args.model)
     model = load_model(model_file)
@@ -47,11 +47,11 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from .checkpoint import read_header
+    from ..formats.checkpoint import read_header
 
     path = Path(args.model)
     if path.suffix == ".pth":
-        from .compat import load_reference
+        from ..formats.reference_import import load_reference
 
         model = load_reference(path, args.vae)
         cfg, size, tensors = model.config, path.stat().st_size, len(model.state_dict())
@@ -79,10 +79,10 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_import_reference(args: argparse.Namespace) -> int:
-    from .checkpoint import save_model
-    from .compat import load_reference
-    from .keypoints import load_reference_speaker_stats
-    from .paths import SPEAKER_STATS
+    from ..data import SPEAKER_STATS
+    from ..formats.checkpoint import save_model
+    from ..formats.reference_import import load_reference
+    from ..keypoints import load_reference_speaker_stats
 
     stats = None
     if args.speaker:
@@ -97,8 +97,8 @@ def cmd_import_reference(args: argparse.Namespace) -> int:
 def cmd_preview(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from .preview import render_video
-    from .takefile import load_take
+    from ..formats.take_file import load_take
+    from ..render.skeleton_video import render_video
 
     take = load_take(args.take)
     out = Path(args.output) if args.output else Path(args.take).with_suffix(".mp4")
@@ -116,7 +116,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_prepare(args: argparse.Namespace) -> int:
-    from .dataset.prepare import PrepareConfig, prepare_speaker
+    from ..dataset.prepare import PrepareConfig, prepare_speaker
 
     config = PrepareConfig(start_frame=args.start_frame, stride=args.stride, train_fraction=args.train_fraction,
                            idle_clips=args.idle_clips, max_shoulder_deviation=args.max_shoulder_deviation)
@@ -126,13 +126,13 @@ def cmd_prepare(args: argparse.Namespace) -> int:
 
 
 def cmd_prepare_video(args: argparse.Namespace) -> int:
-    from .video.extract import run
+    from ..video.extract import run
 
     return run(args)
 
 
 def cmd_check_data(args: argparse.Namespace) -> int:
-    from .dataset.layout import scan
+    from ..dataset.layout import scan
 
     usable, problems = scan(args.root, args.speaker)
     for record, reason in problems:
@@ -142,8 +142,8 @@ def cmd_check_data(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from .training.config import load_config
-    from .training.loop import train
+    from ..training.config import load_config
+    from ..training.loop import train
 
     if args.resume:
         if args.config:
@@ -157,7 +157,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from .evaluate import run_evaluation
+    from ..evaluation.report import run_evaluation
 
     run_evaluation(args.checkpoints, args.data, args.speaker, args.vae, out_dir=args.out, seed=args.seed)
     return 0
@@ -179,7 +179,7 @@ def _frame_list(text: str) -> list[float]:
 
 
 def cmd_usd_inspect(args: argparse.Namespace) -> int:
-    from .usdskel.readback import compliance, read_joint_transforms, to_json
+    from ..usdskel.readback import compliance, read_joint_transforms, to_json
 
     readback = to_json(read_joint_transforms(args.file, args.frames or []))
     checks = compliance(args.file)
@@ -273,7 +273,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     pr.set_defaults(func=cmd_prepare)
 
-    from .video.extract import add_arguments
+    from ..video.extract import add_arguments
 
     pv = sub.add_parser("prepare-video", help="a video -> raw keypoints (MediaPipe Holistic, OpenPose-137 at 15 fps) "
                         "+ 16 kHz audio for `sdt prepare`; needs .venv-pose (scripts/pose_env.sh)")
@@ -322,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["worker"]:  # the add-on's process protocol: JSON lines on stdout, no argparse chatter
-        from .worker import main as worker_main
+        from ..worker.serve import main as worker_main
 
         return worker_main(argv[1:])
     parser = build_parser()

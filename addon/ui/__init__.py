@@ -1,0 +1,1 @@
+"""What the user sees and clicks: the panel, the scene settings, the preferences and the operators."""

@@ -1,0 +1,1 @@
+"""USD export of an animated character: extraction from Blender and the choice of writer."""

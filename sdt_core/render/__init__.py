@@ -1,0 +1,1 @@
+"""Pictures of a take: the 2-D skeleton preview video."""
