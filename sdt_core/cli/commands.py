@@ -97,14 +97,18 @@ def cmd_import_reference(args: argparse.Namespace) -> int:
 def cmd_preview(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from ..formats.take_file import load_take
-    from ..render.skeleton_video import render_video
+    from ..render.preview import PreviewOptions, make_preview
 
-    take = load_take(args.take)
-    out = Path(args.output) if args.output else Path(args.take).with_suffix(".mp4")
-    with tqdm(total=take.num_frames, unit="frame", desc="drawing", disable=args.quiet, leave=False) as bar:
-        render_video(take, out, progress=lambda done, _total: bar.update(done - bar.n))
-    print(json.dumps({"output": str(out), "frames": take.num_frames}))
+    options = PreviewOptions(audio=args.audio, silent=args.no_audio)
+    takes = [Path(args.take), *map(Path, args.side_by_side or [])]
+    out = Path(args.output) if args.output else takes[0].with_suffix(".mp4")
+    with tqdm(total=0, unit="frame", desc="drawing", disable=args.quiet, leave=False) as bar:
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+        result = make_preview(takes, out, options, progress=progress)
+    print(json.dumps(result.to_dict()))
     return 0
 
 
@@ -249,9 +253,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--half", action="store_true", help="store weights as float16")
     r.set_defaults(func=cmd_import_reference)
 
-    p = sub.add_parser("preview", help="draw a take as a 2-D skeleton video (.mp4)")
+    p = sub.add_parser("preview", help="a take as a 2-D video with its speech (H.264 + AAC mp4): skeleton, or a "
+                       "photo warped part by part")
     p.add_argument("take", help="take file (.npz or .json)")
     p.add_argument("-o", "--output", help="video to write (default: beside the take, .mp4)")
+    p.add_argument("--audio", type=Path, help="speech to mux in (default: the take's own audio file, found by its "
+                   "name beside the take or in the current folder and checked by its SHA-256)")
+    p.add_argument("--no-audio", action="store_true", help="a silent video")
+    p.add_argument("--side-by-side", nargs="+", metavar="TAKE", help="more takes of the same speech, drawn beside "
+                   "the first, each labelled with its template")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_preview)
 

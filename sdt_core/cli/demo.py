@@ -1,7 +1,7 @@
 """``sdt demo``: the main job on the embedded default, end to end, with a printed summary of what it wrote.
 
-Steps here: bundled speech -> default model -> take (.npz and .json) -> 2-D preview video. The Blender half
-(the default character animated, .blend, .usd) is ``scripts/demo_blender.py``, run after this by
+Steps here: bundled speech -> default model -> take (.npz and .json) -> 2-D preview video with the speech. The
+Blender half (the default character animated, .blend, .usd) is ``scripts/demo_blender.py``, run after this by
 ``scripts/demo.sh``: sdt_core never imports bpy.
 """
 
@@ -17,6 +17,7 @@ from ..formats.checkpoint import load_model, model_id, save_model
 from ..formats.take_file import save_take
 from ..inference.generate_file import generate_take
 from ..render.skeleton_video import render_video
+from ..render.take_audio import read_soundtrack
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +50,7 @@ def run_demo(out: Path, seed: int = 0) -> dict:
     take = generate_take(model, DEMO_SPEECH, seed=seed, model_id=model_id(model_path))
     npz = save_take(take, out / "demo.take.npz")
     js = save_take(take, out / "demo.take.json")
-    video = render_video(take, out / "demo_preview.mp4")
+    video = render_video(take, out / "demo_preview.mp4", audio=read_soundtrack(DEMO_SPEECH))
     summary = {"audio": str(DEMO_SPEECH), "model": str(model_path), "model_origin": origin,
                "frames": take.num_frames, "fps": take.fps, "template": take.template_info,
                "take_npz": str(npz), "take_json": str(js), "preview_video": str(video),

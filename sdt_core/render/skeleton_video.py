@@ -1,20 +1,21 @@
-"""A 2-D skeleton preview of a take: the reference's drawing style (OpenCV), written as an mp4 video.
+"""A 2-D skeleton preview of a take: the reference's drawing style (OpenCV), written as an H.264 mp4 with sound.
 
 Body lines green, face grey, fingers in five shades, on a white 1280x720 canvas with the neck a little above
-the centre. This is the quick look; the part-wise warp renderer of the paper is a separate piece.
+the centre (narrower canvases draw smaller). This is the quick look; the part-wise image-warp renderer of the
+paper is ``warp_renderer``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from .. import keypoints as kp
-from ..errors import SdtError
 from ..formats.take_file import Take
+from .video_writer import Soundtrack, fit_soundtrack, write_mp4
 
 BODY_COLOUR = (25, 175, 25)  # BGR
 FACE_COLOUR = (100, 100, 100)
@@ -47,24 +48,24 @@ def draw_frame(points: np.ndarray, size: tuple[int, int] = (720, 1280), scale: f
     return canvas
 
 
-def render_video(take: Take, path: str | Path, *, size: tuple[int, int] = (720, 1280),
-                 progress: Callable[[int, int], None] | None = None) -> Path:
-    """Write the take as an mp4 (mp4v) at its own frame rate; the file appears only when it is complete."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
-    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(take.fps), (size[1], size[0]))
-    if not writer.isOpened():
-        raise SdtError(f"OpenCV cannot write an mp4 video at {path}")
-    try:
-        for i, frame in enumerate(take.keypoints):
-            writer.write(draw_frame(frame, size))
-            if progress:
-                progress(i + 1, take.num_frames)
-    finally:
-        writer.release()
-    if not tmp.is_file() or tmp.stat().st_size == 0:
-        tmp.unlink(missing_ok=True)
-        raise SdtError(f"OpenCV wrote no video at {path}")
-    tmp.replace(path)
-    return path
+def skeleton_frames(keypoints: np.ndarray, size: tuple[int, int] = (720, 1280),
+                    scale: float = 0.85) -> Iterator[np.ndarray]:
+    """Draw every frame of ``(F, 121, 2)`` neck-relative keypoints -> BGR images ``(H, W, 3)``.
+
+    ``scale`` is for a canvas at least 640 wide and 720 high (the skeleton spans about 450 x 400 px there);
+    smaller canvases draw it smaller.
+    """
+    scale *= min(1.0, size[0] / 720, size[1] / 640)
+    for frame in keypoints:
+        yield draw_frame(frame, size, scale)
+
+
+def render_video(take: Take, path: str | Path, *, audio: Soundtrack | None = None,
+                 size: tuple[int, int] = (720, 1280), progress: Callable[[int, int], None] | None = None) -> Path:
+    """Write the take as an H.264 mp4 at its own frame rate, with ``audio`` muxed in sync when given.
+
+    The soundtrack is cut or padded to the take's length; the file appears only when it is complete.
+    """
+    track = fit_soundtrack(audio, take.num_frames, take.fps) if audio is not None else None
+    return write_mp4(path, skeleton_frames(take.keypoints, size), fps=take.fps, num_frames=take.num_frames,
+                     audio=track, progress=progress)

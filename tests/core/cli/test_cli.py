@@ -107,7 +107,7 @@ def test_preview_draws_every_frame(tmp_path, capsys, reference_model_file):
 
     take_path = tmp_path / "t.npz"
     _generate(capsys, OGG, "-m", reference_model_file, "-o", take_path, "-s", "2")
-    assert main(["preview", str(take_path), "-o", str(tmp_path / "t.mp4"), "-q"]) == 0
+    assert main(["preview", str(take_path), "-o", str(tmp_path / "t.mp4"), "--audio", str(OGG), "-q"]) == 0
     video = cv2.VideoCapture(str(tmp_path / "t.mp4"))
     assert video.get(cv2.CAP_PROP_FRAME_COUNT) == 15 and video.get(cv2.CAP_PROP_FPS) == 15
     ok, frame = video.read()
