@@ -23,7 +23,9 @@ import shutil
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import bpy
 
@@ -35,16 +37,19 @@ else:  # run as a script file (blender --python addon/batch.py): import the add-
         sys.path.insert(0, str(_HERE.parent))
     _PKG_NAME = _HERE.name
 
+if TYPE_CHECKING:
+    from sdt_core.inference.template_choice import TemplateChoice
+
 RIG_FILE_SUFFIXES = (".blend", ".fbx", ".glb", ".gltf")
 SUMMARY_NAME = "summary.json"
 
 
-class BatchError(Exception):
-    """The batch cannot start (bad arguments, scene or rig); the message is for the user."""
-
-
 def _module(name: str):
     return importlib.import_module(f"{_PKG_NAME}.{name}")
+
+
+class BatchError(_module("errors").AddonError):
+    """The batch cannot start (bad arguments, scene or rig); the message is for the user."""
 
 
 def script_args(argv: list[str]) -> list[str]:
@@ -92,9 +97,8 @@ def parse_args(args: list[str]) -> argparse.Namespace:
     return parser.parse_args(args)
 
 
-def check_template(spec: str) -> str:
-    """The spec in its canonical form (a vector file made absolute); BatchError when it is not a valid one."""
-    _module("core_link.core_path").ensure_importable()
+def check_template(spec: str) -> TemplateChoice:
+    """``--template``, parsed once (a vector file made absolute); BatchError when it is not a valid spec."""
     from sdt_core.errors import TemplateError
     from sdt_core.inference.template_choice import TemplateChoice
 
@@ -106,8 +110,8 @@ def check_template(spec: str) -> str:
         vector = Path(choice.vector_path).expanduser()
         if not vector.is_file():
             raise BatchError(f"--template {spec!r}: no such file {vector}")
-        return f"vector:{vector.resolve()}"
-    return str(choice)
+        return replace(choice, vector_path=str(vector.resolve()))
+    return choice
 
 
 AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".mp3")
@@ -262,7 +266,7 @@ def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: st
     settings.armature = obj
     try:
         take = str(out / f"{stem}.take.npz") if args.takes else ""
-        bpy.ops.sdt.generate_gestures(armature=armature_name, template=args.template, save_take=take)
+        bpy.ops.sdt.generate_gestures(armature=armature_name, template=str(args.template), save_take=take)
     except RuntimeError as exc:  # the operator's ERROR report
         raise BatchError(str(exc).removeprefix("Error: ").strip()) from exc
     action = obj.animation_data.action if obj.animation_data else None
@@ -343,7 +347,7 @@ def run(args: argparse.Namespace) -> int:
         _write_summary(out / SUMMARY_NAME, {"blender": bpy.app.version_string, "error": str(exc)})
         return 2
     summary: dict = {"blender": bpy.app.version_string, "rig": args.rig, "map": args.map or "auto",
-                     "model": args.model or "default", "template": args.template, "seed": args.seed,
+                     "model": args.model or "default", "template": str(args.template), "seed": args.seed,
                      "takes": [], "ok": 0, "failed": 0}
     try:
         try:

@@ -21,7 +21,7 @@ from mathutils import Euler
 
 import addon
 from addon import blender_compat
-from addon.core_link import runner
+from addon.core_link import discovery
 from addon.usd import export, skel_extract
 from sdt_core.usdskel import usd_identifier
 
@@ -39,7 +39,7 @@ POSED = {  # bone -> euler (radians) at the last frame; frame 1 is the rest pose
 
 def inspect_usd(path: Path, frames=FRAMES, check: bool = True) -> dict:
     """``sdt usd-inspect`` in the core's Python (it has usd-core); the JSON it prints."""
-    python = runner.find_core_python("")
+    python = discovery.find_core_python("")
     cmd = [python, "-m", "sdt_core", "usd-inspect", str(path), "--json",
            "--frames", ",".join(str(f) for f in frames)] + (["--check"] if check else [])
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=str(REPO))

@@ -351,12 +351,12 @@ def steps():
     check("progress never goes backwards", values == sorted(values), f"values {values}")
     check("status text cleared at the end", bool(OBS.status) and OBS.status[-1] is None, f"last {OBS.status[-1:]}")
     if job.mode == "subprocess (warm)":  # the warm worker stays for the next take, idle
-        server = warm_worker.servers().get(job._proc.args[0]) if job._proc is not None else None
+        server = warm_worker.workers().get(job.process.args[0]) if job.process is not None else None
         check("the warm worker is idle and ready for the next take after the run",
-              server is not None and server.alive and not server.busy and server.proc is job._proc,
-              f"pid {job._proc.pid if job._proc is not None else None}")
+              server is not None and server.alive and not server.busy and server.proc is job.process,
+              f"pid {job.process.pid if job.process is not None else None}")
     else:
-        check("worker process gone after the run", job._proc is None or job._proc.poll() is not None)
+        check("worker process gone after the run", job.process is None or job.process.poll() is not None)
     check("work folder removed", OBS.work_dir is not None and not Path(OBS.work_dir).exists()
           and OBS.work_dir_after is None and OBS.timer_after is None, str(OBS.work_dir))
     yield 0.3
@@ -390,11 +390,11 @@ def steps():
     if not check("second run: invoke returns RUNNING_MODAL", out == {"RUNNING_MODAL"}, str(out)):
         return
     job = OBS.job
-    pid = job._proc.pid if job._proc is not None else None
+    pid = job.process.pid if job.process is not None else None
     t = time.perf_counter()
     while time.perf_counter() - t < 0.8 and OBS.ended is None:
         yield TICK_S
-    running = pid is not None and job._proc.poll() is None
+    running = pid is not None and job.process.poll() is None
     window, _, _ = _view3d()
     window.event_simulate(type="ESC", value="PRESS")
     window.event_simulate(type="ESC", value="RELEASE")
@@ -409,7 +409,7 @@ def steps():
     check("Esc cancels the modal run", running and OBS.ended == "CANCELLED" and OBS.end_event == "ESC" and warned,
           f"worker running at Esc: {running}; operator ended {OBS.ended} on {OBS.end_event}"
           f" {numbers['esc_to_cancel_s']} s later; reports {OBS.reports}")
-    code = job._proc.poll() if job._proc is not None else None
+    code = job.process.poll() if job.process is not None else None
     check("Esc: the worker was terminated and its process group is gone",
           pid is not None and code == -signal.SIGTERM and not group_alive(pid), f"pid {pid}, exit code {code}")
     check("Esc: the scene is unchanged", cancelled == base, _diff(base, cancelled))

@@ -8,7 +8,7 @@ opens ``rigs/default_character.blend``, registers the add-on, sets the scene to 
 ``bpy.ops.sdt.generate_gestures()`` with the default model (none set: the core finds
 ``sdt_core/data/default_model.safetensors``). Times, per run:
 
-* **core**: generation + lifting, from ``runner.start`` until the operator gets the result (in a worker process,
+* **core**: generation + lifting, from ``launch.start`` until the operator gets the result (in a worker process,
   Python and torch start-up included, or in-process in a thread: the table says which);
 * **bake**: ``bridge.apply_lifted`` (empties, IK, pole calibration, ``nla.bake``, clean-up);
 * **operator**: the whole ``bpy.ops.sdt.generate_gestures()`` call (settings, rig measuring, core, loading the
@@ -45,7 +45,7 @@ sys.path.insert(0, str(REPO))
 # after the path: the add-on package lives in the repository
 import addon  # noqa: E402
 from addon.bake import bridge  # noqa: E402
-from addon.core_link import runner  # noqa: E402
+from addon.core_link import launch  # noqa: E402
 from addon.ui import generate_operator  # noqa: E402
 from addon.usd import export, skel_extract  # noqa: E402
 
@@ -106,13 +106,13 @@ def tiled_wav(source: Path, seconds: float, out: Path) -> Path:
 
 
 class Timer:
-    """Patches runner.start, generate_operator.finish and bridge.apply_lifted to time the operator's parts."""
+    """Patches launch.start, generate_operator.finish and bridge.apply_lifted to time the operator's parts."""
 
     def __init__(self) -> None:
         self.marks: dict[str, float] = {}
         self.mode = "?"
         self.frames = 0
-        self._saved = (runner.start, generate_operator.finish, bridge.apply_lifted)
+        self._saved = (launch.start, generate_operator.finish, bridge.apply_lifted)
 
     def __enter__(self) -> Timer:
         start, finish, apply_lifted = self._saved
@@ -135,11 +135,11 @@ class Timer:
             finally:
                 self.marks["bake"] = time.perf_counter() - t0
 
-        runner.start, generate_operator.finish, bridge.apply_lifted = timed_start, timed_finish, timed_apply
+        launch.start, generate_operator.finish, bridge.apply_lifted = timed_start, timed_finish, timed_apply
         return self
 
     def __exit__(self, *exc) -> None:
-        runner.start, generate_operator.finish, bridge.apply_lifted = self._saved
+        launch.start, generate_operator.finish, bridge.apply_lifted = self._saved
 
     @property
     def core(self) -> float:
@@ -182,7 +182,7 @@ def time_usd(obj: bpy.types.Object, path: Path) -> dict:
         total = time.perf_counter() - t0
     finally:
         skel_extract.extract_scene = extract
-    mode = "in-process" if runner.usd_in_process_available() else "worker"
+    mode = "in-process" if launch.usd_in_process_available() else "worker"
     return {"usd": total, "extract": marks["extract"], "write": total - marks["extract"], "usd_mode": mode,
             "usd_mb": path.stat().st_size / 1e6}
 

@@ -3,7 +3,8 @@
 A rig map is a small JSON file (format in docs/rigs.md); ``load_map`` validates it and names the file in every
 error. ``detect_map`` scores each built-in map against a rig's bone names, falls back to name patterns
 (``rigs.names``) for unknown rigs, and reports exactly which roles were mapped and which are missing.
-Pure Python: runs in Blender 3.4's bundled interpreter without extra packages.
+Pure Python: runs in Blender 3.4's bundled interpreter without extra packages (its errors are in the core's one
+family, ``sdt_core.errors``, which the add-on vendors beside ``rigs``).
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from functools import cache
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Final
+
+from sdt_core.errors import SdtError
 
 from .names import guess_roles, match_key, strip_prefix
 from .roles import (
@@ -49,7 +52,7 @@ PATTERN: Final = 0.8
 HEURISTIC: Final = "heuristic"
 
 
-class RigMapError(Exception):
+class RigMapError(SdtError):
     """A rig map that cannot be used: unreadable, not JSON, wrong format or version, or invalid roles/bones."""
 
 

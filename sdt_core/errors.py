@@ -27,3 +27,7 @@ class TemplateError(SdtError):
 
 class DataError(SdtError):
     """A training-data file or folder that is missing, malformed or unusable (index CSV, clip npz, raw video)."""
+
+
+class ProtocolError(SdtError):
+    """A worker request that is not valid: unreadable JSON, an unknown task or key, a missing or mistyped field."""

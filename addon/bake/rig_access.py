@@ -6,10 +6,12 @@ from collections.abc import Iterable
 
 import bpy
 
+from ..errors import AddonError
+
 SIDES = ("R", "L")  # LiftedTake side index 0 = right, 1 = left
 
 
-class BridgeError(Exception):
+class BridgeError(AddonError):
     """The rig cannot take the lifted tracks (a missing bone, a bad frame range); meant for the user."""
 
 def bone_name(rigmap, role: str) -> str | None:

@@ -1,4 +1,5 @@
-"""Makes the core's pure packages (``rigs``, ``sdt_core.lifting``) importable inside Blender; bpy-free.
+"""Makes the core's packages importable: here (``rigs``, ``sdt_core`` on ``sys.path``) and in the core's Python
+(its working folder and ``PYTHONPATH``); bpy-free, standard library only.
 
 Two layouts are supported:
 
@@ -7,11 +8,12 @@ Two layouts are supported:
 * **source checkout**: the add-on is ``<repo>/addon`` and the repository root (holding ``rigs/`` and
   ``sdt_core/``) goes on ``sys.path``.
 
-Only numpy-level code runs in Blender's own Python; generation (torch) runs in the core's Python (``runner.py``).
+Only numpy-level code runs in Blender's own Python; generation (torch) runs in the core's Python (``launch.py``).
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -35,3 +37,19 @@ def ensure_importable() -> Path:
     if str(root) not in sys.path:
         sys.path.insert(0, str(root))
     return root
+
+
+def worker_cwd() -> str | None:
+    """The working folder of the core's processes: the source checkout, when the add-on runs from one."""
+    repo = source_repo()
+    return str(repo) if repo is not None else None
+
+
+def worker_env() -> dict[str, str]:
+    """The core process's environment: this one, plus the source checkout on PYTHONPATH when the add-on runs from
+    one (so that the worker imports the same sdt_core as the add-on)."""
+    env = dict(os.environ)
+    repo = source_repo()
+    if repo is not None:
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(repo), env.get("PYTHONPATH", "")) if p)
+    return env

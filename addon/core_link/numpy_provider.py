@@ -2,7 +2,7 @@
 
 The add-on's Blender side reads the lifted tracks and writes F-curves with numpy. Official Blender builds bundle
 numpy, but Debian's ``blender`` package runs the system Python and does not depend on ``python3-numpy``. When
-``import numpy`` fails, ``ensure_numpy`` asks the core's Python (``runner.find_core_python``: the project's
+``import numpy`` fails, ``ensure_numpy`` asks the core's Python (``discovery.find_core_python``: the project's
 ``.venv``) where its numpy is and, if that build fits this interpreter (same Python version and ABI tag), puts a
 folder holding only that numpy (links, or a copy where links are not allowed) at the end of ``sys.path``. Nothing
 else of the core's environment becomes importable, so torch stays out of Blender. Otherwise it raises ImportError
@@ -75,15 +75,16 @@ def ensure_numpy(python_preference: str = "") -> str:
         pass
     else:
         return "own"
-    from . import runner
+    from .discovery import find_core_python
+    from .errors import RunnerError
 
     advice = ("install numpy for Blender's Python (Debian/Ubuntu: apt-get install python3-numpy), or use a Blender "
               "from blender.org, which bundles it")
     try:
-        python = runner.find_core_python(python_preference)
+        python = find_core_python(python_preference)
         out = subprocess.run([python, "-c", _QUERY], capture_output=True, text=True, timeout=120, check=True)
         info = json.loads(out.stdout.strip().splitlines()[-1])
-    except (runner.RunnerError, OSError, subprocess.SubprocessError, ValueError, IndexError) as exc:
+    except (RunnerError, OSError, subprocess.SubprocessError, ValueError, IndexError) as exc:
         raise ImportError(f"Blender's Python has no numpy and the core's Python could not lend one ({exc}); "
                           f"{advice}") from exc
     problem = _compatible(info)

@@ -1,7 +1,7 @@
 """``SDT_OT_generate_gestures``: audio -> take (core) -> lifted tracks -> one baked action on the armature.
 
-Interactive: modal, with a 0.1 s timer polling the runner; Esc cancels and changes nothing. In background mode
-(``bpy.app.background``) it runs synchronously so scripts and tests can call it.
+Interactive: modal, with a 0.1 s timer polling the job (``core_link``); Esc cancels and changes nothing. In
+background mode (``bpy.app.background``) it runs synchronously so scripts and tests can call it.
 """
 
 from __future__ import annotations
@@ -10,15 +10,23 @@ import logging
 import shutil
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import bpy
 
 from .. import blender_compat
 from ..bake import bridge
-from ..core_link import runner
+from ..core_link import launch
 from ..core_link.core_path import ensure_importable
+from ..core_link.errors import RunnerError
+from ..core_link.job import Job, Progress
+from ..errors import AddonError
 from .preferences import get_preferences
-from .properties import GenerateSettings, get_scene_settings, template_spec
+from .properties import GenerateSettings, get_scene_settings, template_choice
+
+if TYPE_CHECKING:
+    from sdt_core.inference.template_choice import TemplateChoice
+    from sdt_core.worker.protocol import GenerateRequest
 
 log = logging.getLogger(__name__)
 BACKGROUND_TIMEOUT_S = 1800.0
@@ -27,7 +35,7 @@ BACKGROUND_TIMEOUT_S = 1800.0
 STAGE_SPANS = {"loading model": (0.0, 0.1), "generating": (0.1, 0.9), "lifting": (0.9, 1.0)}
 
 
-class SettingsError(Exception):
+class SettingsError(AddonError):
     """A setting the user has to fix; the message says which."""
 
 
@@ -77,11 +85,11 @@ def _model(context: bpy.types.Context) -> str:
     return model
 
 
-def _template(settings, override: str) -> tuple[str, int | None]:
-    """The template spec and seed: the panel's take, or ``override`` (any template spec of
-    ``sdt_core.inference.template_choice``) when given."""
+def _template(settings, override: str) -> tuple[TemplateChoice, int | None]:
+    """The template choice and seed: the panel's take, or ``override`` (the operator's template spec, any spec of
+    ``sdt_core.inference.template_choice``, parsed here once) when given."""
     if not override:
-        return template_spec(settings), settings.seed if settings.take_mode == "RANDOM" else None
+        return template_choice(settings), settings.seed if settings.take_mode == "RANDOM" else None
     from sdt_core.errors import TemplateError
     from sdt_core.inference.template_choice import TemplateChoice
 
@@ -91,7 +99,7 @@ def _template(settings, override: str) -> tuple[str, int | None]:
         raise SettingsError(str(exc)) from exc
     if choice.kind == "vector" and not Path(bpy.path.abspath(choice.vector_path)).is_file():
         raise SettingsError(f"template vector file not found: {choice.vector_path}")
-    return str(choice), settings.seed if choice.kind in ("random", "normal") else None
+    return choice, settings.seed if choice.kind in ("random", "normal") else None
 
 
 def collect_settings(context: bpy.types.Context, armature_name: str = "",
@@ -110,11 +118,11 @@ def collect_settings(context: bpy.types.Context, armature_name: str = "",
         raise SettingsError(f"armature {obj.name!r} lacks required bones for: {', '.join(rigmap.missing_required)}"
                             f" (rig map {rigmap.name!r})")
     audio, add_sound = _audio(context)
-    spec, seed = _template(settings, template)
+    choice, seed = _template(settings, template)
     prefs = get_preferences(context)
     render = context.scene.render
     gen = GenerateSettings(audio=audio, add_sound=add_sound, armature=obj.name, model=_model(context),
-                           template=spec, seed=seed,
+                           template=choice, seed=seed,
                            strength=settings.strength, smoothing=settings.smoothing,
                            start_frame=settings.start_frame, fps=render.fps / render.fps_base,
                            action_name=settings.action_name,
@@ -128,33 +136,41 @@ def _add_sound(scene: bpy.types.Scene, settings: GenerateSettings):
     return strips.new_sound(Path(settings.audio).stem, settings.audio, channel, settings.start_frame)
 
 
-def take_action_name(audio: str, take_path: str) -> str:
-    """The audio and the take: ``talk row 12``, ``talk row 3 seed 7`` (a random row), ``talk normal seed 2``."""
-    from sdt_core.formats.take_file import load_take
+def take_action_name(audio: str, choice: TemplateChoice, template_info: dict) -> str:
+    """The audio and the take: ``talk row 12``, ``talk row 3 seed 7`` (a random row), ``talk normal seed 2``.
 
-    info = load_take(take_path).template_info
-    spec = str(info.get("spec", "take"))
-    if spec == "random":
-        spec = f"row {info.get('row')} seed {info.get('seed')}"
-    elif spec == "normal":
-        spec = f"normal seed {info.get('seed')}"
-    elif spec.startswith("vector:"):
-        spec = f"vector {Path(spec[7:]).stem}"
-    return f"{Path(audio).stem} {spec.replace(':', ' ')}"[:63]
+    ``template_info`` is the take's record of its template (the row a random choice drew, the seed).
+    """
+    if choice.kind == "random":
+        label = f"row {template_info.get('row')} seed {template_info.get('seed')}"
+    elif choice.kind == "normal":
+        label = f"normal seed {template_info.get('seed')}"
+    elif choice.kind == "vector":
+        label = f"vector {Path(choice.vector_path or '').stem}"
+    else:
+        label = str(choice)
+    return f"{Path(audio).stem} {label.replace(':', ' ')}"[:63]
 
 
 def finish(context: bpy.types.Context, settings: GenerateSettings, rigmap, take_path: str) -> bpy.types.Action:
-    """Load the lifted tracks, bake them, add the audio and extend the frame range (all or nothing)."""
-    from sdt_core.lifting import load_lifted, resample
+    """Load the lifted tracks, bake them, add the audio and extend the frame range (all or nothing).
 
-    lifted = load_lifted(runner.lifted_path(take_path))
+    The worker has lifted the take at the scene's frame rate (the request's ``fps``): nothing is resampled here.
+    """
+    from sdt_core.formats.take_file import load_take
+    from sdt_core.lifting import load_lifted
+    from sdt_core.worker.protocol import lifted_path
+
+    lifted = load_lifted(lifted_path(take_path))
     if abs(lifted.fps - settings.fps) > 1e-6 * settings.fps:
-        lifted = resample(lifted, lifted.fps, settings.fps)
+        raise RunnerError(f"the core lifted the take at {lifted.fps:g} fps, not at the scene's {settings.fps:g}: "
+                          "the add-on and the core Python are of different versions")
     obj = bpy.data.objects[settings.armature]
     scene = context.scene
     previous = obj.animation_data.action if obj.animation_data else None
     had_fake_user = previous.use_fake_user if previous is not None else False
-    name = settings.action_name or take_action_name(settings.audio, take_path)
+    name = settings.action_name or take_action_name(settings.audio, settings.template,
+                                                    load_take(take_path).template_info)
     action = bridge.apply_lifted(obj, rigmap, lifted, start_frame=settings.start_frame, action_name=name)
     try:
         if settings.add_sound:
@@ -174,10 +190,12 @@ def finish(context: bpy.types.Context, settings: GenerateSettings, rigmap, take_
     return action
 
 
-def _request(settings: GenerateSettings, rig: dict, work_dir: Path) -> runner.Request:
-    return runner.Request(audio=settings.audio, output=str(work_dir / "take.npz"), model=settings.model,
-                          template=settings.template, seed=settings.seed, rig=rig, fps=settings.fps,
-                          smoothing=settings.smoothing, strength=settings.strength)
+def _request(settings: GenerateSettings, rig: dict, work_dir: Path) -> GenerateRequest:
+    from sdt_core.worker.protocol import GenerateRequest
+
+    return GenerateRequest(audio=settings.audio, output=str(work_dir / "take.npz"), model=settings.model,
+                           template=settings.template, seed=settings.seed, rig=rig, fps=settings.fps,
+                           smoothing=settings.smoothing, strength=settings.strength)
 
 
 def _copy_atomic(source: Path, target: Path) -> Path:
@@ -207,7 +225,7 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
                     "blend:I:J:W, vector:FILE or normal (random and normal use the panel's seed)")
 
     _timer = None
-    _job: runner.Job | None = None
+    _job: Job | None = None
     _work_dir: Path | None = None
     _fraction = 0.0
 
@@ -228,9 +246,9 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
             return False
         self._work_dir = Path(tempfile.mkdtemp(prefix="sdt_gestures_"))
         try:
-            self._job = runner.start(_request(self._settings, rig, self._work_dir), self._work_dir,
+            self._job = launch.start(_request(self._settings, rig, self._work_dir), self._work_dir,
                                      self._settings.python)
-        except runner.RunnerError as exc:
+        except RunnerError as exc:
             self._cleanup_files()
             self.report({"ERROR"}, str(exc))
             return False
@@ -283,7 +301,7 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
             return {"CANCELLED"}
         try:
             self._job.wait(timeout=BACKGROUND_TIMEOUT_S)
-        except runner.RunnerError as exc:
+        except RunnerError as exc:
             self._cleanup_files()
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -315,7 +333,7 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
         wm.progress_end()
         self._status(context, None)
 
-    def _progress_value(self, progress: runner.Progress) -> int:
+    def _progress_value(self, progress: Progress) -> int:
         """The bar's value for the job's progress: the stage's span of the bar, never lower than before."""
         low, high = STAGE_SPANS.get(progress.stage, (self._fraction, self._fraction))
         self._fraction = max(self._fraction, low + (high - low) * progress.fraction)

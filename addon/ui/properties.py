@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import bpy
 
 from ..core_link.core_path import ensure_importable
+
+if TYPE_CHECKING:
+    from sdt_core.inference.template_choice import TemplateChoice
 
 _BUILTIN_ITEMS: list = []
 
@@ -101,7 +105,7 @@ class GenerateSettings:
     add_sound: bool  # False when the audio came from an existing strip
     armature: str
     model: str
-    template: str
+    template: TemplateChoice  # parsed once: from the panel's take, or the operator's template spec
     seed: int | None
     strength: float
     smoothing: float
@@ -111,9 +115,12 @@ class GenerateSettings:
     python: str
 
 
-def template_spec(settings: SDT_SceneSettings) -> str:
+def template_choice(settings: SDT_SceneSettings) -> TemplateChoice:
+    """The panel's take as a ``TemplateChoice``: a random row, one row, or a blend of two."""
+    from sdt_core.inference.template_choice import TemplateChoice
+
     if settings.take_mode == "TEMPLATE":
-        return f"row:{settings.template_index}"
+        return TemplateChoice("row", row=settings.template_index)
     if settings.take_mode == "BLEND":
-        return f"blend:{settings.template_index}:{settings.template_b}:{settings.blend:g}"
-    return "random"
+        return TemplateChoice("blend", row=settings.template_index, row_b=settings.template_b, weight=settings.blend)
+    return TemplateChoice("random")

@@ -21,14 +21,16 @@ from pathlib import Path
 import bpy
 
 from .. import blender_compat
-from ..core_link import runner
+from ..core_link import launch
+from ..core_link.errors import RunnerError
+from ..errors import AddonError
 from . import skel_extract
 
 WRITERS = ("SDT", "BLENDER")
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
 
 
-class UsdExportError(Exception):
+class UsdExportError(AddonError):
     """The export could not be made; the message says why (nothing was written)."""
 
 
@@ -157,8 +159,8 @@ def export_usd(obj: bpy.types.Object, filepath: str | Path, *, writer: str = "SD
         raise UsdExportError(f"cannot export {obj.name!r}: {exc}") from exc
     work_dir = Path(tempfile.mkdtemp(prefix="sdt_usd_"))
     try:
-        written = runner.write_usd(scene, path, work_dir, python)
-    except runner.RunnerError as exc:
+        written = launch.write_usd(scene, path, work_dir, python)
+    except RunnerError as exc:
         raise UsdExportError(str(exc)) from exc
     finally:
         shutil.rmtree(work_dir, ignore_errors=True)

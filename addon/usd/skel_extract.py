@@ -16,6 +16,7 @@ import numpy as np
 
 from .. import blender_compat
 from ..core_link.core_path import ensure_importable
+from ..errors import AddonError
 
 ensure_importable()
 
@@ -25,7 +26,7 @@ from sdt_core.usdskel.scene import SkelMesh, SkelScene  # noqa: E402
 MAX_INFLUENCES = 4
 
 
-class ExtractError(Exception):
+class ExtractError(AddonError):
     """The armature or its meshes cannot be exported; the message says why."""
 
 

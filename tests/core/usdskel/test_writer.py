@@ -466,24 +466,6 @@ def test_worker_writes_usd_end_to_end(scene, tmp_path):
     assert "cannot read skeleton scene file" in json.loads(result.stdout.splitlines()[-1])["error"]
 
 
-def test_worker_request_kinds(tmp_path):
-    from sdt_core.worker.serve import UsdRequest, WorkerRequest, read_request
-
-    request = tmp_path / "req.json"
-    request.write_text(json.dumps({"audio": "a.wav", "output": "t.npz"}))
-    assert read_request(request) == WorkerRequest(audio="a.wav", output="t.npz")
-    request.write_text(json.dumps({"task": "generate", "audio": "a.wav", "output": "t.npz", "seed": 3}))
-    assert WorkerRequest.read(request) == WorkerRequest(audio="a.wav", output="t.npz", seed=3)
-    request.write_text(json.dumps({"task": "write_usd", "scene": "s.npz", "output": "o.usd"}))
-    assert read_request(request) == UsdRequest(scene="s.npz", output="o.usd")
-    for bad, message in (({"task": "write_usd", "scene": "s.npz", "output": "o.usd", "fps": 3}, "unknown keys"),
-                         ({"audio": "a.wav", "output": "t.npz", "colour": 1}, r"unknown keys \['colour'\]"),
-                         ({"task": "render", "output": "x"}, "unknown task 'render'")):
-        request.write_text(json.dumps(bad))
-        with pytest.raises(SdtError, match=message):
-            read_request(request)
-
-
 def test_usd_inspect_json_and_check(written, scene, capsys):
     assert cli_main(["usd-inspect", str(written), "--frames", "1,4", "--json", "--check"]) == 0
     report = json.loads(capsys.readouterr().out)

@@ -11,7 +11,7 @@ import numpy as np
 
 from sdt_core.data import DEFAULT_MODEL
 from sdt_core.formats.take_file import load_take
-from sdt_core.worker import serve as worker
+from sdt_core.worker import handlers as worker
 from tests.conftest import REPO
 from tests.conftest import SPEECH as SPEECH_DIR
 

@@ -1,13 +1,6 @@
-"""addon/core_link/runner.py (errors, cancel, polling) and addon/bake/bridge.py (measuring, rollback on failure),
-without a model."""
+"""addon/bake/bridge.py: measuring the rig, rollback on failure and unique action names, without a model."""
 
 from __future__ import annotations
-
-import shutil
-import sys
-import tempfile
-import time
-from pathlib import Path
 
 import bpy
 import numpy as np
@@ -15,87 +8,8 @@ from helpers import REPO, BlenderTestCase
 
 from addon import blender_compat
 from addon.bake import bridge
-from addon.core_link import runner
 
 CHARACTER = REPO / "rigs" / "default_character.blend"
-CORE_PYTHON = REPO / ".venv" / "bin" / "python"
-
-
-def _script(tmp: Path, body: str) -> str:
-    """A fake 'core Python': a shell script that ignores its arguments and runs ``body``."""
-    path = tmp / "fake_python"
-    path.write_text("#!/bin/sh\n" + body + "\n")
-    path.chmod(0o755)
-    return str(path)
-
-
-class RunnerTest(BlenderTestCase):
-    def setUp(self) -> None:
-        super().setUp()
-        self.tmp = Path(tempfile.mkdtemp(prefix="sdt_runner_test_"))
-        self.addCleanup(shutil.rmtree, self.tmp, True)
-        self.request = runner.Request(audio="a.wav", output=str(self.tmp / "take.npz"))
-
-    def test_crash_reports_exit_code_and_last_output(self):
-        python = _script(self.tmp, 'echo \'{"progress": [1, 4], "stage": "generating"}\'\n'
-                                   'echo "boom: out of memory" >&2\nexit 3')
-        job = runner.start_subprocess(self.request, python, self.tmp / "request.json")
-        job.wait(timeout=30)
-        assert job.result is None
-        assert "exit code 3" in job.error, job.error
-        assert "boom: out of memory" in job.error, job.error
-        assert job.progress.stage == "generating"
-        assert job.progress.done == 1
-
-    def test_worker_error_message_is_passed_on(self):
-        python = _script(self.tmp, 'echo \'{"error": "no model given and no default model"}\'\nexit 2')
-        job = runner.start_subprocess(self.request, python, self.tmp / "request.json")
-        job.wait(timeout=30)
-        assert job.error == "no model given and no default model"
-
-    def test_real_worker_reports_a_missing_audio_file(self):
-        """The repository's worker, run by the core Python, answers with an error line (no model is loaded)."""
-        request = runner.Request(audio=str(self.tmp / "missing.wav"), output=str(self.tmp / "take.npz"),
-                                 model=str(self.tmp / "missing.safetensors"))
-        job = runner.start_subprocess(request, str(CORE_PYTHON), self.tmp / "request.json")
-        job.wait(timeout=120)
-        assert job.result is None
-        assert job.error
-        assert "crashed" not in job.error, job.error
-
-    def test_poll_does_not_block_and_cancel_stops_the_process(self):
-        python = _script(self.tmp, 'echo \'{"progress": [0, 1], "stage": "loading model"}\'\nsleep 30')
-        job = runner.start_subprocess(self.request, python, self.tmp / "request.json")
-        start = time.perf_counter()
-        assert job.poll() is False
-        assert time.perf_counter() - start < 0.5
-        job.cancel()
-        job.wait(timeout=10)
-        assert job.cancelled
-        assert job.error == "cancelled"
-
-    def test_a_bad_preference_is_a_clear_error(self):
-        try:
-            runner.find_core_python("/nonexistent/bin/python")
-        except runner.RunnerError as exc:
-            message = str(exc)
-        else:
-            message = ""
-        assert "/nonexistent/bin/python" in message, message
-        assert "preferences" in message, message
-
-    def test_discovery_finds_the_repository_venv(self):
-        origins = [origin for origin, _ in runner.python_candidates()]
-        assert "the .venv beside the add-on" in origins
-        assert runner.in_process_available() == ("torch" in sys.modules or _has_torch())
-
-
-def _has_torch() -> bool:
-    try:
-        import torch  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def _fake_lifted(obj, rigmap, frames: int = 6):
