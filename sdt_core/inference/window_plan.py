@@ -1,0 +1,195 @@
+"""Windows for audio of any length, without torch: the plan, the sample buffer and the cross-fade blending.
+
+The audio arrives as a stream of 16 kHz blocks. Each window of ``window`` frames (16 s by default) goes through
+a model on its own; consecutive windows overlap by at least ``overlap`` frames and are cross-faded there with a
+raised-cosine ramp. Only the current window's samples and the not-yet-final tail are held, so memory does not grow
+with the audio beyond the output keypoints themselves.
+
+Both generators drive this module: the torch core (``windows.py``) and the numpy engine
+(``sdt_core.numpy_engine``), each with its own ``infer`` callable, so the two cut and blend long audio identically.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+SAMPLE_RATE = 16000
+MIN_WINDOW_FRAMES = 64  # shorter audio is padded with silence to one training-clip length, then cropped
+
+ProgressFn = Callable[[int], None]  # called with the number of frames finished so far
+InferFn = Callable[[np.ndarray, int], np.ndarray]  # (16 kHz samples (N,), frames) -> raw output (frames, 2K)
+
+
+@dataclass(frozen=True)
+class WindowConfig:
+    """Window length and minimum overlap in frames (15 fps). The reference demo ran windows up to 24 s."""
+
+    window: int = 360  # 24 s, the reference demo's longest input
+    overlap: int = 30  # 2 s
+
+    def __post_init__(self) -> None:
+        if self.window < MIN_WINDOW_FRAMES:
+            raise ValueError(f"window must be at least {MIN_WINDOW_FRAMES} frames, got {self.window}")
+        if not 1 <= self.overlap <= self.window // 2:
+            raise ValueError(f"overlap must be within 1..{self.window // 2} frames, got {self.overlap}")
+
+    @property
+    def hop(self) -> int:
+        return self.window - self.overlap
+
+
+def frame_to_sample(frame: int, fps: int = 15) -> int:
+    """First audio sample of keypoint frame ``frame`` (frame f covers samples [f·1066.67, (f+1)·1066.67))."""
+    return frame * SAMPLE_RATE // fps
+
+
+def frames_in(samples: int, fps: int = 15) -> int:
+    """Keypoint frames in ``samples`` samples, as the reference counts them: floor(samples · 15 / 16000)."""
+    return samples * fps // SAMPLE_RATE
+
+
+class _SampleBuffer:
+    """Holds the samples of the stream from ``offset`` on; earlier samples are dropped."""
+
+    def __init__(self, blocks: Iterable[np.ndarray]) -> None:
+        self._blocks: Iterator[np.ndarray] = iter(blocks)
+        self._chunks: list[np.ndarray] = []
+        self.offset = 0  # stream index of the first held sample
+        self.held = 0
+        self.exhausted = False
+
+    @property
+    def end(self) -> int:
+        return self.offset + self.held
+
+    def fill_to(self, sample: int) -> bool:
+        """Read until ``sample`` samples of the stream are available; False if the stream ends first."""
+        while self.end < sample and not self.exhausted:
+            block = next(self._blocks, None)
+            if block is None:
+                self.exhausted = True
+            elif block.size:
+                self._chunks.append(np.asarray(block, np.float32))
+                self.held += block.size
+        return self.end >= sample
+
+    def read_all(self) -> None:
+        while not self.exhausted:
+            self.fill_to(self.end + 1)
+
+    def take(self, lo: int, hi: int) -> np.ndarray:
+        data = np.concatenate(self._chunks) if len(self._chunks) != 1 else self._chunks[0]
+        self._chunks = [data]
+        return data[lo - self.offset : hi - self.offset]
+
+    def drop_before(self, sample: int) -> None:
+        if sample <= self.offset:
+            return
+        data = np.concatenate(self._chunks) if self._chunks else np.zeros(0, np.float32)
+        cut = min(sample - self.offset, data.size)
+        self._chunks, self.offset, self.held = [data[cut:]], self.offset + cut, data.size - cut
+
+
+def _crossfade(length: int) -> np.ndarray:
+    """Weights of the incoming window over an overlap of ``length`` frames, rising from ~0 to ~1."""
+    t = (np.arange(length) + 0.5) / length
+    return (0.5 - 0.5 * np.cos(np.pi * t)).astype(np.float32)
+
+
+class _Blender:
+    """Joins window outputs ``(T, 242)``: frames before the newest window's start are final and emitted."""
+
+    def __init__(self) -> None:
+        self.done: list[np.ndarray] = []
+        self.tail: np.ndarray | None = None
+        self.tail_start = 0
+
+    @property
+    def finished(self) -> int:
+        return self.tail_start
+
+    def add(self, start: int, out: np.ndarray) -> None:
+        if self.tail is None:
+            self.tail, self.tail_start = out, start
+            return
+        tail_end = self.tail_start + len(self.tail)
+        overlap = tail_end - start
+        if not 0 < overlap <= len(out):
+            raise AssertionError(f"windows must overlap: tail ends at {tail_end}, new window starts at {start}")
+        keep = start - self.tail_start
+        self.done.append(self.tail[:keep])
+        w = _crossfade(overlap)[:, None]
+        blended = (1 - w) * self.tail[keep:] + w * out[:overlap]
+        self.tail, self.tail_start = np.concatenate([blended, out[overlap:]]), start
+
+    def result(self) -> np.ndarray:
+        parts = [*self.done, self.tail] if self.tail is not None else self.done
+        return np.concatenate(parts) if parts else np.zeros((0, 0), np.float32)
+
+
+def run_padded(infer: InferFn, wave: np.ndarray, frames: int, fps: int = 15) -> np.ndarray:
+    """``infer`` on one window; a window under :data:`MIN_WINDOW_FRAMES` is padded with silence, then cropped."""
+    padded = frames
+    if frames < MIN_WINDOW_FRAMES:
+        padded = MIN_WINDOW_FRAMES
+        wave = np.concatenate([wave, np.zeros(frame_to_sample(padded, fps) - wave.size, np.float32)])
+    return infer(np.ascontiguousarray(wave), padded)[:frames]  # (frames, 2K)
+
+
+def window_length(total_frames: int, cfg: WindowConfig) -> int:
+    """Length of the windows for ``total_frames``: the fewest windows of at most ``cfg.window`` frames that
+    overlap by at least ``cfg.overlap``, made as short as that count allows so that little audio is processed
+    twice (60 s = 900 frames with the defaults: 3 windows of 320 frames, 960 frames in all).
+    """
+    if total_frames <= cfg.window:
+        return total_frames
+    n = math.ceil((total_frames - cfg.overlap) / cfg.hop)
+    return max(math.ceil((total_frames + (n - 1) * cfg.overlap) / n), MIN_WINDOW_FRAMES)
+
+
+def generate_windows(infer: InferFn, blocks: Iterable[np.ndarray], *, fps: int, expected_samples: int,
+                     windows: WindowConfig | None = None, progress: ProgressFn | None = None) -> np.ndarray:
+    """Stream of 16 kHz mono blocks -> the blended raw output ``(F, 2K)`` of ``infer`` over every window.
+
+    Args:
+        infer: one window's samples and frame count -> its raw output ``(frames, 2K)`` (see :func:`run_padded`).
+        expected_samples: the stream's length as probed from the file. It sets the window length; the
+            stream itself decides how many windows run, and the last one is placed flush with its true end.
+            (An estimate within one window that turns out long is generated as one window.)
+
+    Audio that fits one window goes through ``infer`` whole, exactly as the reference's demo does.
+    """
+    windows = windows or WindowConfig()
+    planned = frames_in(expected_samples, fps)
+    length = window_length(planned, windows)
+    step = length - windows.overlap
+    buf, blend = _SampleBuffer(blocks), _Blender()
+
+    def run(start: int, frames: int) -> None:
+        lo, hi = frame_to_sample(start, fps), frame_to_sample(start + frames, fps)
+        blend.add(start, run_padded(infer, buf.take(lo, hi), frames, fps))
+        buf.drop_before(lo)
+        if progress:
+            progress(blend.finished)
+
+    start = 0
+    # Full windows while more audio follows them; the stream, not the estimate, decides when to stop.
+    while planned > windows.window and buf.fill_to(frame_to_sample(start + length, fps) + 1):
+        run(start, length)
+        start += step
+    buf.read_all()
+    total = frames_in(buf.end, fps)
+    if total == 0:
+        raise ValueError("the audio is shorter than one keypoint frame")
+    if blend.tail is None:  # one window holds it all: the whole audio at once, as the reference's demo does
+        blend.add(0, run_padded(infer, buf.take(0, buf.end), total, fps))
+    elif blend.tail_start + len(blend.tail) < total:  # the last window, flush with the end
+        start = max(total - length, blend.tail_start + 1)
+        run(start, total - start)
+    if progress:
+        progress(total)
+    return blend.result()  # (F, 2K)
