@@ -15,7 +15,7 @@ the whole process instead of raising.
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -45,13 +45,19 @@ class Speech:
         return self.frames / self.sample_rate
 
 
+def _importable(*names: str) -> bool:
+    try:
+        for name in names:
+            importlib.import_module(name)
+    except (ImportError, OSError):  # OSError: soundfile installed without its libsndfile
+        return False
+    return True
+
+
 def available_backends() -> list[str]:
     """The readers this Python can use, in the order ``auto`` tries them."""
-    found = []
-    if importlib.util.find_spec("aud") is not None:
-        found.append("aud")
-    if all(importlib.util.find_spec(name) is not None for name in ("soundfile", "soxr")):
-        found.append("soundfile")
+    found = [name for name, modules in (("aud", ("aud",)), ("soundfile", ("soundfile", "soxr")))
+             if _importable(*modules)]
     return [*found, "wav"]
 
 
