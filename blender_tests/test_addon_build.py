@@ -65,6 +65,16 @@ class BuildTest(BlenderTestCase):
                      "sdt_core/usdskel/scene.py", "sdt_core/usdskel/writer.py"):
             assert f"sdt_gestures/_vendor/{name}" in names, name
         assert not any("__pycache__" in name for name in names)
+        for name in ("default_model.safetensors", "default_model.json", "README.md"):  # the numpy engine's model
+            member = zipfile.ZipFile(self.zip_path).read(f"sdt_gestures/_vendor/sdt_core/data/{name}")
+            assert member == (REPO / "sdt_core" / "data" / name).read_bytes(), name
+        engine = {path.relative_to(REPO).as_posix() for path in (REPO / "sdt_core" / "numpy_engine").glob("*.py")}
+        assert len(engine) >= 8
+        assert all(f"sdt_gestures/_vendor/{name}" in names for name in engine)
+        assert "sdt_gestures/_vendor/sdt_core/inference/window_plan.py" in names
+        data = {name for name in names if "/_vendor/sdt_core/data/" in name and not name.endswith(".py")}
+        assert len(data) == 3, data  # no demo speech, benchmark VAE or speaker tables
+        assert self.zip_path.stat().st_size < 8 * 2**20
         manifest = tomllib.loads(zipfile.ZipFile(self.zip_path).read("sdt_gestures/blender_manifest.toml").decode())
         assert manifest["schema_version"] == "1.0.0"
         assert manifest["id"] == "sdt_gestures"

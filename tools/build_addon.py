@@ -5,7 +5,8 @@
 The zip holds one folder, ``sdt_gestures/``: the files of ``addon/`` (with ``bl_info`` for Blender 3.4-4.1 legacy
 installs and ``blender_manifest.toml`` for 4.2+ extensions) plus ``_vendor/`` with the pure-Python ``rigs`` package
 (its maps and the default character) and the ``sdt_core`` Python files, which the add-on puts on ``sys.path``
-(``addon/core_link/core_path.py``). Generation itself needs torch: it runs in the core's own Python (docs/addon.md).
+(``addon/core_link/core_path.py``), with the default model and its card (``SHIPPED_DATA``): the numpy engine
+(``sdt_core/numpy_engine``) generates from it in Blender's own Python, without torch (docs/addon.md).
 Needs only the standard library (Python 3.11+ for tomllib).
 """
 
@@ -21,6 +22,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "sdt_gestures"
 SKIP_DIRS = {"__pycache__"}
+# sdt_core/data files the add-on needs: the default model (its config carries the speaker statistics the engine
+# turns keypoints into pixels with), its card and the data's licence notes. The demo speech, the benchmark VAE and
+# the reference speakers' tables stay out of the zip.
+SHIPPED_DATA = ("default_model.safetensors", "default_model.json", "README.md")
 
 
 def addon_version() -> str:
@@ -50,6 +55,11 @@ def members() -> list[tuple[Path, str]]:
     add_tree(REPO / "addon", PACKAGE, (".py", ".toml"))
     add_tree(REPO / "rigs", f"{PACKAGE}/_vendor/rigs", (".py", ".json", ".blend"))
     add_tree(REPO / "sdt_core", f"{PACKAGE}/_vendor/sdt_core", (".py", ".typed"))
+    for name in SHIPPED_DATA:
+        path = REPO / "sdt_core" / "data" / name
+        if not path.is_file():
+            raise SystemExit(f"{path} is missing: the add-on ships it")
+        out.append((path, f"{PACKAGE}/_vendor/sdt_core/data/{name}"))
     return sorted(out, key=lambda m: m[1])
 
 

@@ -13,8 +13,8 @@ import numpy as np
 
 from ..errors import CheckpointError, TemplateError
 from ..models.config import GeneratorConfig
-from . import ops
 from .model_file import ModelFile
+from .ops import ConvWeight, batch_norm, channel_norm1d, conv, instance_norm2d, leaky_relu, resize_linear
 from .products import Products, default_products
 
 MIN_FRAMES = 32  # five halvings must leave at least one time step
@@ -24,20 +24,20 @@ MIN_FRAMES = 32  # five halvings must leave at least one time step
 class ConvBlock:
     """Conv (no bias) -> norm -> LeakyReLU, as ``sdt_core.models.layers.ConvNormAct`` in eval mode."""
 
-    weight: ops.ConvWeight
+    weight: ConvWeight
     two_d: bool
     slope: float | None
     bn: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None  # weight, bias, mean, var
 
     def __call__(self, x: np.ndarray, products: Products) -> np.ndarray:
-        y = ops.conv(x, self.weight, products)
+        y = conv(x, self.weight, products)
         if self.bn is not None:
-            ops.batch_norm(y, *self.bn)
+            batch_norm(y, *self.bn)
         elif self.two_d:
-            ops.instance_norm2d(y)
+            instance_norm2d(y)
         else:
-            ops.channel_norm1d(y)
-        return ops.leaky_relu(y, self.slope)
+            channel_norm1d(y)
+        return leaky_relu(y, self.slope)
 
 
 class _Weights:
@@ -61,7 +61,7 @@ class _Weights:
             out = (shape[0],)
             bn = tuple(self.tensor(f"{name}.norm.{part}", out)
                        for part in ("weight", "bias", "running_mean", "running_var"))
-        weight = ops.ConvWeight.from_torch(self.tensor(f"{name}.conv.weight", shape), stride, padding)
+        weight = ConvWeight.from_torch(self.tensor(f"{name}.conv.weight", shape), stride, padding)
         return ConvBlock(weight, len(shape) == 4, self.cfg.leaky_slope, bn)
 
 
@@ -92,7 +92,7 @@ class NumpyGenerator:
         self.down += [w.block(f"unet.down.{i}", (c, c, 4), 2, 1) for i in range(2, 7)]
         self.up = [w.block(f"unet.up.{i}", (c, c, 3), 1, 1) for i in range(5)]
         self.head = [w.block(f"head.layers.{i}", (c, c, 3), 1, 1) for i in range(4)]
-        self.out = ops.ConvWeight.from_torch(w.tensor("head.out.weight", (2 * k, c, 1)), 1, 0,
+        self.out = ConvWeight.from_torch(w.tensor("head.out.weight", (2 * k, c, 1)), 1, 0,
                                              w.tensor("head.out.bias", (2 * k,)))
 
     def encode_audio(self, mel: np.ndarray, num_frames: int) -> np.ndarray:
@@ -100,8 +100,8 @@ class NumpyGenerator:
         x = np.asarray(mel, np.float32)[:, :, None]  # (80, T_mel, 1): mel rows, time, channels
         for block in self.audio_encoder:
             x = block(x, self.products)  # ends as (5, T', C)
-        x = ops.resize_linear(x, 1, axis=0)  # (1, T', C): the middle row (align_corners False)
-        return ops.resize_linear(x[0], num_frames, axis=0)  # (T, C)
+        x = resize_linear(x, 1, axis=0)  # (1, T', C): the middle row (align_corners False)
+        return resize_linear(x[0], num_frames, axis=0)  # (T, C)
 
     def template_track(self, template: np.ndarray | None, num_frames: int) -> np.ndarray:
         """Template ``(D,)`` repeated over time, or a frame-wise ``(D, T')`` resampled to T -> ``(T, D)``."""
@@ -112,7 +112,7 @@ class NumpyGenerator:
         if template.shape == (dim,):
             return np.repeat(template[None], num_frames, axis=0)
         if template.ndim == 2 and template.shape[0] == dim:  # frame-wise templates (Table 1 ablation)
-            return ops.resize_linear(template.T, num_frames, axis=0)
+            return resize_linear(template.T, num_frames, axis=0)
         raise TemplateError(f"template must be ({dim},) or ({dim}, frames), got {template.shape}")
 
     def forward_raw(self, mel: np.ndarray, num_frames: int, template: np.ndarray | None = None) -> np.ndarray:
@@ -129,7 +129,7 @@ class NumpyGenerator:
         x = skips.pop()
         for block in self.up:  # d5 .. d1: upsample to the skip's length, add it, convolve
             skip = skips.pop()
-            x = block(ops.resize_linear(x, skip.shape[0], axis=0) + skip, self.products)
+            x = block(resize_linear(x, skip.shape[0], axis=0) + skip, self.products)
         for block in self.head:
             x = block(x, self.products)
-        return ops.conv(x, self.out, self.products)  # (T, 2K)
+        return conv(x, self.out, self.products)  # (T, 2K)

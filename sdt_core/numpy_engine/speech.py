@@ -23,8 +23,8 @@ from typing import Literal
 import numpy as np
 
 from ..errors import AudioError
-from . import wav
 from .resample import resample
+from .wav import read_layout, read_samples
 
 SAMPLE_RATE = 16000
 Backend = Literal["auto", "aud", "soundfile", "wav"]
@@ -118,9 +118,9 @@ def _read_soundfile(path: Path, min_seconds: float, max_seconds: float) -> Speec
 
 def _read_wav(path: Path, min_seconds: float, max_seconds: float) -> Speech:
     try:
-        layout = wav.read_layout(path)
+        layout = read_layout(path)
         _check_length(path, layout.frames, layout.sample_rate, min_seconds, max_seconds)
-        samples = wav.read_samples(path, layout)
+        samples = read_samples(path, layout)
     except OSError as exc:
         raise AudioError(f"{path}: cannot read the file: {exc}") from exc
     return Speech(_to_model_rate(path, samples, layout.sample_rate), layout.sample_rate, layout.frames, "wav")
