@@ -38,7 +38,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
             bar.update(done - bar.n)
 
         take = generate_take(model, args.audio, template=choice, seed=args.seed, model_id=model_id(model_file),
-                             windows=windows, progress=progress)
+                             windows=windows, progress=progress, temperature=args.temperature)
     save_take(take, out, args.format)
     summary = {"output": str(out), "frames": take.num_frames, "fps": take.fps, "duration_s": round(take.duration, 3),
                "template": take.template_info, "model_id": take.model_id}
@@ -70,6 +70,13 @@ def cmd_info(args: argparse.Namespace) -> int:
         "speaker": (cfg.speaker or {}).get("name") if cfg.speaker else None,
         "fps": cfg.audio.fps, "sample_rate": cfg.audio.sample_rate, "notes": cfg.notes,
     }
+    if cfg.family != "sdt":  # a baseline: its family and the family's own config
+        import dataclasses
+
+        from ..models.registry import describe
+
+        info.update(family=cfg.family, family_description=describe(cfg.family),
+                    family_config=dataclasses.asdict(cfg.family_config))
     if args.json:
         print(json.dumps(info, indent=2))
     else:
@@ -230,6 +237,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="random | row:I | blend:I:J:W | vector:FILE | normal (default: random)")
     g.add_argument("-s", "--seed", type=int, help="seed of the take; the same audio, model and seed give the "
                    "same take (default: a fresh seed, printed and stored)")
+    g.add_argument("--temperature", type=float, help="sampling temperature of a stochastic model (MoGlow): "
+                   "lower gives calmer takes (default: the model's own, 1.0)")
     g.add_argument("--format", choices=("npz", "json"), default="npz", help="take file format")
     g.add_argument("--window", type=int, default=360,
                    help="longest generator window in frames (default 360 = 24 s)")

@@ -21,6 +21,7 @@ from ..errors import CheckpointError
 from ..formats.atomic import atomic_write
 from ..formats.checkpoint import load_model
 from ..keypoints import SpeakerStats, coords_to_points, points_to_coords
+from ..models.registry import generator_kwargs
 from ..models.sdt import SDTModel
 from .metrics import frechet_template_distance, l2_distance, lip_sync_error
 
@@ -59,6 +60,8 @@ class JoinedClips:
 
 
 def _variant(model: SDTModel) -> str:
+    if model.config.family != "sdt":  # a baseline: s2g, abd or moglow
+        return model.config.family
     if model.generator is None:
         return "vae"
     if not model.template_dim:
@@ -95,7 +98,8 @@ def evaluate_model(model: SDTModel, dev, vae: SDTModel, *, seed: int = 0, batch_
         if model.templates is not None:
             rows = torch.randint(model.num_templates, (audio.shape[0],), generator=g)
             template = model.template_table()[rows]
-        pred = model.generator(model.mel(audio), template, num_frames=CLIP_FRAMES)
+        pred = model.generator(model.mel(audio), template, num_frames=CLIP_FRAMES,
+                               **generator_kwargs(model, generator=g))  # MoGlow's noise: from the seed too
         px, pred_ds = _to_dataset_space(model, pred, dev.stats)
         preds.append(px)
         gts.append(dev.stats.denormalise(coords_to_points(poses.numpy())))

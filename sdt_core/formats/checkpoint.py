@@ -16,6 +16,7 @@ from safetensors.torch import load_file, save
 
 from ..errors import CheckpointError, ConfigError
 from ..models.config import ModelConfig
+from ..models.registry import model_from_config
 from ..models.sdt import SDTModel
 from .atomic import atomic_write
 
@@ -90,7 +91,7 @@ def load_model(path: str | Path) -> SDTModel:
         state = load_file(str(header.path))
     except (SafetensorError, OSError) as exc:
         raise CheckpointError(f"{header.path}: cannot read the weights: {exc}") from exc
-    model = SDTModel(header.config)
+    model = model_from_config(header.config)  # SDTModel, or a baseline family's model
     own = model.state_dict()
     missing, extra = sorted(set(own) - set(state)), sorted(set(state) - set(own))
     if missing or extra:

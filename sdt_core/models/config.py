@@ -51,6 +51,7 @@ class VAEConfig:
 
 
 TemplateKind = Literal["none", "bp", "vae"]
+Family = Literal["sdt", "s2g", "abd", "moglow"]  # model families: sdt_core.models.registry maps each to its class
 
 
 @dataclass(frozen=True)
@@ -67,6 +68,8 @@ class ModelConfig:
     vae_decoder: bool = False  # whether the pose decoder is carried too (a whole VAE, not just its encoder)
     speaker: dict[str, Any] | None = None  # SpeakerStats.to_flat(): maps model output to pixels
     notes: str = ""
+    family: Family = "sdt"  # which model family the weights belong to (the paper's baselines besides SDT)
+    family_config: Any = None  # the family's own typed config (registry.FAMILY_CONFIGS); None for sdt
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -78,6 +81,12 @@ class ModelConfig:
         for key, sub in nested.items():
             if d.get(key) is not None:
                 d[key] = _build(sub, d[key], key)
+        family = d.get("family", "sdt")
+        if family != "sdt" or d.get("family_config") is not None:
+            from .registry import family_config_class  # lazily: the family modules import this one
+
+            d["family_config"] = _build(family_config_class(family), d.get("family_config") or {},
+                                        "family_config")
         return _build(cls, d, "model")
 
 

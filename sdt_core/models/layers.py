@@ -92,3 +92,11 @@ class Head1d(nn.Module):
 def upsample_to(x: torch.Tensor, length: int) -> torch.Tensor:
     """Linear resampling of ``(B, C, T)`` to ``(B, C, length)`` (align_corners False)."""
     return F.interpolate(x, size=length, mode="linear", align_corners=False)
+
+
+def standardise_over_time(x: torch.Tensor, eps: float = 1e-5) -> torch.Tensor:
+    """Each channel of ``(B, C, T)`` to zero mean and unit variance over time (cepstral mean/variance
+    normalisation for MFCCs): the recurrent baselines' audio input, independent of the recording level."""
+    mean = x.mean(dim=-1, keepdim=True)
+    var = x.var(dim=-1, unbiased=False, keepdim=True)
+    return (x - mean) / torch.sqrt(var + eps)

@@ -14,9 +14,13 @@ from pathlib import Path
 from typing import Any, Literal, get_args, get_type_hints
 
 from ..errors import ConfigError
+from ..models.audio_body_dynamics import AudioBodyDynamicsConfig
+from ..models.moglow import MoGlowConfig
+from ..models.motion_discriminator import MotionDiscriminatorConfig
 
-Variant = Literal["none", "bp", "bp-frame", "vae", "sdt-vae"]
+Variant = Literal["none", "bp", "bp-frame", "vae", "sdt-vae", "s2g", "abd", "moglow"]
 VARIANTS: tuple[str, ...] = get_args(Variant)
+BASELINES: tuple[str, ...] = ("s2g", "abd", "moglow")  # the paper's comparison methods, each a model family
 
 
 @dataclass(frozen=True)
@@ -40,6 +44,7 @@ class LossConfig:
     l1: float = 1.0  # LAMBDA_REG
     template_kl: float = 0.1  # LAMBDA_CLIP_KL, batch KL of template-BP codes
     vae_kl: float = 0.1  # LAMBDA_KL of the pose VAE
+    gan: float = 0.1  # LAMBDA_GAN: Speech2Gesture's LSGAN terms (generator and discriminator)
 
 
 @dataclass(frozen=True)
@@ -61,6 +66,9 @@ class TrainConfig:
     data: DataConfig = field(default_factory=DataConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     loss: LossConfig = field(default_factory=LossConfig)
+    discriminator: MotionDiscriminatorConfig = field(default_factory=MotionDiscriminatorConfig)  # s2g
+    abd: AudioBodyDynamicsConfig = field(default_factory=AudioBodyDynamicsConfig)  # abd
+    moglow: MoGlowConfig = field(default_factory=MoGlowConfig)  # moglow
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -80,7 +88,8 @@ class TrainConfig:
         return dataclasses.asdict(self)
 
 
-_SECTIONS = {"data": DataConfig, "optim": OptimConfig, "loss": LossConfig}
+_SECTIONS = {"data": DataConfig, "optim": OptimConfig, "loss": LossConfig,
+             "discriminator": MotionDiscriminatorConfig, "abd": AudioBodyDynamicsConfig, "moglow": MoGlowConfig}
 
 
 def _coerce(value: Any, annotation: Any, key: str) -> Any:

@@ -27,7 +27,9 @@ from ..errors import CheckpointError, ConfigError, DataError
 from ..evaluation.metrics import l2_distance, lip_sync_error
 from ..formats.atomic import atomic_write
 from ..formats.checkpoint import load_model, save_model
+from ..models.registry import generator_kwargs
 from ..models.sdt import SDTModel
+from .baseline_modules import pose_dropout_mask
 from .config import TrainConfig, config_from_dict
 from .modules import CLIP_FRAMES, build_model, training_module
 from .sampler import GlobalBatchSampler, epoch_seed
@@ -66,8 +68,9 @@ def setup_runtime() -> Runtime:
 def _datasets(cfg: TrainConfig):
     from ..dataset.torch_data import ClipDataset
 
-    train = ClipDataset(cfg.data.root, cfg.data.speaker, "train")
-    dev = ClipDataset(cfg.data.root, cfg.data.speaker, "dev", stats=train.stats)
+    hierarchical = cfg.variant != "s2g"  # Speech2Gesture learns global poses, as the reference trains it
+    train = ClipDataset(cfg.data.root, cfg.data.speaker, "train", hierarchical=hierarchical)
+    dev = ClipDataset(cfg.data.root, cfg.data.speaker, "dev", stats=train.stats, hierarchical=hierarchical)
     if len(train) < cfg.batch_size:
         raise DataError(f"{cfg.data.root}/{cfg.data.speaker}: {len(train)} usable training clips, fewer than one "
                         f"batch of {cfg.batch_size}")
@@ -144,7 +147,8 @@ def validate(model: SDTModel, dev, cfg: TrainConfig, device: torch.device, seed:
         if model.templates is not None:
             rows = torch.randint(model.num_templates, (audio.shape[0],), generator=g)
             template = model.templates.table[rows.to(device)]
-        pred = model.generator(model.mel(audio), template, num_frames=CLIP_FRAMES)
+        pred = model.generator(model.mel(audio), template, num_frames=CLIP_FRAMES,
+                               **generator_kwargs(model, generator=g))  # MoGlow: noise from the same seed
         l1s.append(float((pred - poses).abs().mean()) * audio.shape[0])
         preds.append(model.to_pixels(pred))
         gts.append(model.to_pixels(poses))
@@ -236,6 +240,11 @@ def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dic
                 g = torch.Generator().manual_seed(epoch_seed(cfg.seed, 10_000_000 + step))
                 eps = torch.randn(cfg.batch_size, cfg.template_dim, generator=g)
                 extra["eps"] = eps[rt.rank * share : (rt.rank + 1) * share].to(rt.device)
+            elif cfg.variant == "moglow":  # the same for MoGlow's data dropout
+                g = torch.Generator().manual_seed(epoch_seed(cfg.seed, 20_000_000 + step))
+                keep = pose_dropout_mask(cfg, g)
+                if keep is not None:
+                    extra["keep"] = keep[rt.rank * share : (rt.rank + 1) * share].to(rt.device)
             losses = wrapped(batch["audio"].to(rt.device), batch["poses"].to(rt.device),
                              batch["clip_index"].to(rt.device), **extra)
             opt.zero_grad(set_to_none=True)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 import torch.distributed as dist
@@ -13,7 +13,7 @@ from ..models.config import GeneratorConfig, ModelConfig, VAEConfig
 from ..models.sdt import SDTModel
 from ..models.template_bank import batch_kl
 from ..models.vae import PoseVAE
-from .config import TrainConfig
+from .config import BASELINES, TrainConfig
 
 CLIP_FRAMES = 64
 
@@ -23,14 +23,20 @@ class Losses:
     total: torch.Tensor
     l1: torch.Tensor
     kl: torch.Tensor
+    extra: dict[str, torch.Tensor] = field(default_factory=dict)  # a family's own terms (GAN, NLL), logged too
 
     def items(self) -> dict[str, float]:
-        return {"loss": self.total.item(), "l1": self.l1.item(), "kl": self.kl.item()}
+        return {"loss": self.total.item(), "l1": self.l1.item(), "kl": self.kl.item(),
+                **{k: v.item() for k, v in self.extra.items()}}
 
 
 def build_model(cfg: TrainConfig, num_templates: int, stats: SpeakerStats,
                 vae_table: torch.Tensor | None = None) -> SDTModel:
     """A fresh model for ``cfg.variant`` with ``num_templates`` rows (the usable training clips)."""
+    if cfg.variant in BASELINES:
+        from .baseline_modules import build_baseline
+
+        return build_baseline(cfg, stats)
     speaker = stats.to_flat()
     if cfg.variant == "vae":
         config = ModelConfig(name=cfg.run_name, template_kind="vae", num_templates=num_templates, generator=None,
@@ -105,4 +111,8 @@ class VAETraining(nn.Module):
 
 
 def training_module(model: SDTModel, cfg: TrainConfig) -> nn.Module:
+    if cfg.variant in ("s2g", "moglow"):  # abd trains as a plain generator (L1)
+        from .baseline_modules import baseline_training_module
+
+        return baseline_training_module(model, cfg)
     return VAETraining(model, cfg) if cfg.variant == "vae" else GeneratorTraining(model, cfg)
