@@ -189,7 +189,8 @@ def run_benchmark(model_path: str | None = None, seconds: float = 60.0, long_min
         figures.update(generator_window_frames=frames, generator_window_s=gen_s,
                        generator_gflops=flops / gen_s / 1e9, conv3x3_peak_gflops=peak,
                        fraction_of_conv_peak=flops / gen_s / 1e9 / peak,
-                       generator_bound_realtime=window_s / (flops / (peak * 1e9)))
+                       # a recurrent baseline (abd, moglow) has no convolutions to count
+                       generator_bound_realtime=window_s / (flops / (peak * 1e9)) if flops else float("nan"))
 
         for width in (256, 64):  # the paper's width, and the reduced one used for CPU experiments
             figures[f"train_clips_per_s_c{width}"] = training_throughput(width)
