@@ -13,8 +13,6 @@ normalisation) and averaged down to the keypoint frame rate.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -22,32 +20,13 @@ from torch import nn
 
 from ..errors import ConfigError
 from ..keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND
+from .baseline_configs import AudioBodyDynamicsConfig
 from .config import ModelConfig
 from .generator import frames_for_mel
 from .layers import standardise_over_time
 from .sdt import SDTModel
 
 PARTS: dict[str, tuple[int, ...]] = {"body": BODY, "hands": LEFT_HAND + RIGHT_HAND, "face": FACE}
-
-
-@dataclass(frozen=True)
-class AudioBodyDynamicsConfig:
-    """Sizes of the three part LSTMs and their input."""
-
-    mfcc: int = 28  # MFCC coefficients per frame (the input channels)
-    hidden: int = 800  # LSTM units per part (the original: 200)
-    layers: int = 1  # stacked LSTM layers per part
-    delay: int = 6  # frames the output lags the audio (0.4 s at 15 fps)
-    num_points: int = 121
-
-    def __post_init__(self) -> None:
-        for name in ("mfcc", "hidden", "layers"):
-            if int(getattr(self, name)) < 1:
-                raise ConfigError(f"audio-body-dynamics {name} must be at least 1, got {getattr(self, name)}")
-        if self.delay < 0:
-            raise ConfigError(f"audio-body-dynamics delay must be 0 or more frames, got {self.delay}")
-        if self.num_points != 121:
-            raise ConfigError(f"audio-body-dynamics predicts the 121-point layout, got num_points={self.num_points}")
 
 
 def mfcc_from_mel(mel: torch.Tensor, n_mfcc: int) -> torch.Tensor:
@@ -120,3 +99,6 @@ class AudioToBodyDynamics(SDTModel):
             raise ConfigError("an audio-body-dynamics model has no SDT generator config")
         super().__init__(config)
         self.generator = AudioBodyDynamicsNetwork(config.family_config or AudioBodyDynamicsConfig())
+
+
+__all__ = ["AudioBodyDynamicsConfig", "AudioBodyDynamicsNetwork", "AudioToBodyDynamics", "mfcc_from_mel"]

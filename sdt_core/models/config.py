@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from ..errors import ConfigError
+from .baseline_configs import FAMILY_CONFIGS
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,7 @@ class ModelConfig:
     speaker: dict[str, Any] | None = None  # SpeakerStats.to_flat(): maps model output to pixels
     notes: str = ""
     family: Family = "sdt"  # which model family the weights belong to (the paper's baselines besides SDT)
-    family_config: Any = None  # the family's own typed config (registry.FAMILY_CONFIGS); None for sdt
+    family_config: Any = None  # the family's own typed config (baseline_configs.FAMILY_CONFIGS); None: sdt
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -83,10 +84,9 @@ class ModelConfig:
                 d[key] = _build(sub, d[key], key)
         family = d.get("family", "sdt")
         if family != "sdt" or d.get("family_config") is not None:
-            from .registry import family_config_class  # lazily: the family modules import this one
-
-            d["family_config"] = _build(family_config_class(family), d.get("family_config") or {},
-                                        "family_config")
+            if family not in FAMILY_CONFIGS:
+                raise ConfigError(f"unknown model family {family!r}; known: sdt, {', '.join(FAMILY_CONFIGS)}")
+            d["family_config"] = _build(FAMILY_CONFIGS[family], d.get("family_config") or {}, "family_config")
         return _build(cls, d, "model")
 
 

@@ -30,46 +30,13 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..errors import ConfigError
+from .baseline_configs import MoGlowConfig
 from .config import ModelConfig
 from .generator import frames_for_mel
 from .layers import standardise_over_time
 from .sdt import SDTModel
 
 LOG_2PI = math.log(2 * math.pi)
-
-
-@dataclass(frozen=True)
-class MoGlowConfig:
-    """Sizes of the flow and of its condition."""
-
-    hidden: int = 800  # H: LSTM units of each coupling's conditioner
-    steps: int = 12  # K: Glow steps
-    pose_context: int = 5  # previous frames in the condition (1/3 s at 15 fps)
-    audio_past: int = 2  # mel frames (at the keypoint rate) before t in the condition
-    audio_future: int = 4  # and after t: the pose may anticipate the speech
-    cond_dim: int = 256  # the condition's shared projection
-    temperature: float = 1.0  # default τ of the sampling noise
-    pose_dropout: float = 0.1  # share of training frames whose pose context is zeroed (MoGlow's data dropout)
-    num_points: int = 121
-    n_mels: int = 80
-
-    def __post_init__(self) -> None:
-        for name in ("hidden", "steps", "pose_context", "cond_dim", "n_mels"):
-            if int(getattr(self, name)) < 1:
-                raise ConfigError(f"moglow {name} must be at least 1, got {getattr(self, name)}")
-        if self.audio_past < 0 or self.audio_future < 0:
-            raise ConfigError(f"moglow audio context must be 0 or more frames, got past={self.audio_past} "
-                              f"future={self.audio_future}")
-        if not self.temperature > 0:
-            raise ConfigError(f"moglow temperature must be positive, got {self.temperature}")
-        if not 0 <= self.pose_dropout < 1:
-            raise ConfigError(f"moglow pose_dropout must be within [0, 1), got {self.pose_dropout}")
-        if self.num_points != 121:
-            raise ConfigError(f"moglow predicts the 121-point layout, got num_points={self.num_points}")
-
-    @property
-    def channels(self) -> int:
-        return 2 * self.num_points  # D, the flow's width
 
 
 @dataclass
@@ -306,3 +273,6 @@ class MoGlow(SDTModel):
             raise ConfigError(f"moglow n_mels {family.n_mels} differs from the front-end's {config.audio.n_mels}")
         super().__init__(config)
         self.generator = MoGlowFlow(family)
+
+
+__all__ = ["FlowOutput", "MoGlow", "MoGlowConfig", "MoGlowFlow", "Sampling"]

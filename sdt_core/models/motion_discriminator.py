@@ -8,31 +8,12 @@ Trained with the least-squares GAN loss (LSGAN), weight 0.1, beside the L1 regre
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..errors import ConfigError
-from .layers import ConvNormAct, Norm
-
-
-@dataclass(frozen=True)
-class MotionDiscriminatorConfig:
-    """Widths of the three hidden conv layers (k4 s2, k4 s2, k3 s1), their norm and LeakyReLU slope."""
-
-    channels: tuple[int, ...] = (256, 512, 1024)
-    norm: Norm = "bn"
-    leaky_slope: float = 0.2
-    motion: bool = True  # score frame differences (the reference's MOTION=True); False: the poses themselves
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "channels", tuple(int(c) for c in self.channels))
-        if len(self.channels) != 3 or min(self.channels) < 1:
-            raise ConfigError(f"discriminator channels must be three positive widths, got {list(self.channels)}")
-        if self.norm not in ("bn", "in", "none"):
-            raise ConfigError(f"discriminator norm must be 'bn', 'in' or 'none', got {self.norm!r}")
+from .baseline_configs import MotionDiscriminatorConfig
+from .layers import ConvNormAct
 
 
 class MotionDiscriminator(nn.Module):

@@ -12,46 +12,36 @@ from typing import Any
 import torch
 
 from ..errors import ConfigError
-from .audio_body_dynamics import AudioBodyDynamicsConfig, AudioToBodyDynamics
+from .audio_body_dynamics import AudioToBodyDynamics
 from .config import ModelConfig
-from .moglow import MoGlow, MoGlowConfig, Sampling
+from .moglow import MoGlow, Sampling
 from .sdt import SDTModel
-from .speech2gesture import Speech2Gesture, Speech2GestureConfig
+from .speech2gesture import Speech2Gesture
 
-# family -> (its typed config, its model class, a one-line description)
-FAMILIES: dict[str, tuple[type | None, type[SDTModel], str]] = {
-    "sdt": (None, SDTModel, "Speech Drives Templates (Qian et al. 2021): 1-D UNet on mel + a 32-d template"),
-    "s2g": (Speech2GestureConfig, Speech2Gesture,
-            "Speech2Gesture (Ginosar et al. 2019): conv mel regressor + LSGAN motion discriminator"),
-    "abd": (AudioBodyDynamicsConfig, AudioToBodyDynamics,
+# family -> (its model class, a one-line description); the typed configs: baseline_configs.FAMILY_CONFIGS
+FAMILIES: dict[str, tuple[type[SDTModel], str]] = {
+    "sdt": (SDTModel, "Speech Drives Templates (Qian et al. 2021): 1-D UNet on mel + a 32-d template"),
+    "s2g": (Speech2Gesture, "Speech2Gesture (Ginosar et al. 2019): conv mel regressor + LSGAN motion discriminator"),
+    "abd": (AudioToBodyDynamics,
             "Audio to Body Dynamics (Shlizerman et al. 2018): body, hands and face LSTMs on MFCCs"),
-    "moglow": (MoGlowConfig, MoGlow,
-               "MoGlow (Alexanderson et al. 2020): autoregressive Glow flow with LSTM couplings on mel"),
+    "moglow": (MoGlow, "MoGlow (Alexanderson et al. 2020): autoregressive Glow flow with LSTM couplings on mel"),
 }
 STOCHASTIC = frozenset({"moglow"})  # families whose takes are drawn from noise
 
 
-def _entry(family: str) -> tuple[type | None, type[SDTModel], str]:
+def _entry(family: str) -> tuple[type[SDTModel], str]:
     if family not in FAMILIES:
         raise ConfigError(f"unknown model family {family!r}; known: {', '.join(FAMILIES)}")
     return FAMILIES[family]
 
 
-def family_config_class(family: str) -> type:
-    """The typed config class of ``family`` (ModelConfig.from_dict builds ``family_config`` with it)."""
-    config_class = _entry(family)[0]
-    if config_class is None:
-        raise ConfigError(f"model family {family!r} takes no family_config")
-    return config_class
-
-
 def describe(family: str) -> str:
-    return _entry(family)[2]
+    return _entry(family)[1]
 
 
 def model_from_config(config: ModelConfig) -> SDTModel:
     """A freshly initialised model of ``config.family``."""
-    return _entry(config.family)[1](config)
+    return _entry(config.family)[0](config)
 
 
 def is_stochastic(model: SDTModel) -> bool:

@@ -9,26 +9,11 @@ model file so that training resumes exactly; generation never uses it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 from ..errors import ConfigError
+from .baseline_configs import Speech2GestureConfig
 from .config import ModelConfig
-from .motion_discriminator import MotionDiscriminator, MotionDiscriminatorConfig
+from .motion_discriminator import MotionDiscriminator
 from .sdt import SDTModel
-
-
-@dataclass(frozen=True)
-class Speech2GestureConfig:
-    """What Speech2Gesture adds to the plain regressor (``ModelConfig.generator``): its discriminator."""
-
-    discriminator: MotionDiscriminatorConfig = field(default_factory=MotionDiscriminatorConfig)
-
-    def __post_init__(self) -> None:
-        if isinstance(self.discriminator, dict):  # rebuilt from a file's JSON
-            try:
-                object.__setattr__(self, "discriminator", MotionDiscriminatorConfig(**self.discriminator))
-            except TypeError as exc:
-                raise ConfigError(f"bad discriminator config: {exc}") from exc
 
 
 class Speech2Gesture(SDTModel):
@@ -44,3 +29,6 @@ class Speech2Gesture(SDTModel):
         super().__init__(config)
         family = config.family_config or Speech2GestureConfig()
         self.discriminator = MotionDiscriminator(config.generator.num_points, family.discriminator)
+
+
+__all__ = ["Speech2Gesture", "Speech2GestureConfig"]

@@ -61,6 +61,9 @@ def load_model(path: str | Path) -> NumpyModel:
     """Read a model file for generation; a pose VAE without a generator is refused (it cannot make keypoints)."""
     model = open_model_file(path)
     config = model.config
+    if config.family != "sdt":  # a baseline of the paper's Table 2 (Speech2Gesture, ABD, MoGlow): torch only
+        raise CheckpointError(f"model {config.name!r} ({model.path}) is a {config.family!r} model; the numpy engine "
+                              "runs SDT models only: generate with the core's torch (sdt generate, the worker)")
     if config.generator is None:
         raise CheckpointError(f"model {config.name!r} ({model.path}) is a pose VAE without a generator: it cannot "
                               "make keypoints from audio")

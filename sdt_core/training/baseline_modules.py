@@ -17,7 +17,7 @@ from ..models.registry import describe, model_from_config
 from ..models.sdt import SDTModel
 from ..models.speech2gesture import Speech2GestureConfig
 from .config import TrainConfig
-from .modules import CLIP_FRAMES, Losses
+from .modules import CLIP_FRAMES, GeneratorTraining, Losses
 
 
 def build_baseline(cfg: TrainConfig, stats: SpeakerStats) -> SDTModel:
@@ -84,7 +84,10 @@ class MoGlowTraining(nn.Module):
 
 
 def baseline_training_module(model: SDTModel, cfg: TrainConfig) -> nn.Module:
-    return Speech2GestureTraining(model, cfg) if cfg.variant == "s2g" else MoGlowTraining(model, cfg)
+    """What ``cfg.variant`` minimises; Audio to Body Dynamics trains as a plain generator (L1)."""
+    if cfg.variant == "s2g":
+        return Speech2GestureTraining(model, cfg)
+    return MoGlowTraining(model, cfg) if cfg.variant == "moglow" else GeneratorTraining(model, cfg)
 
 
 def pose_dropout_mask(cfg: TrainConfig, generator: torch.Generator) -> torch.Tensor | None:

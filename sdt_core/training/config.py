@@ -14,9 +14,7 @@ from pathlib import Path
 from typing import Any, Literal, get_args, get_type_hints
 
 from ..errors import ConfigError
-from ..models.audio_body_dynamics import AudioBodyDynamicsConfig
-from ..models.moglow import MoGlowConfig
-from ..models.motion_discriminator import MotionDiscriminatorConfig
+from ..models.baseline_configs import AudioBodyDynamicsConfig, MoGlowConfig, MotionDiscriminatorConfig
 
 Variant = Literal["none", "bp", "bp-frame", "vae", "sdt-vae", "s2g", "abd", "moglow"]
 VARIANTS: tuple[str, ...] = get_args(Variant)

@@ -29,8 +29,8 @@ from ..formats.atomic import atomic_write
 from ..formats.checkpoint import load_model, save_model
 from ..models.registry import generator_kwargs
 from ..models.sdt import SDTModel
-from .baseline_modules import pose_dropout_mask
-from .config import TrainConfig, config_from_dict
+from .baseline_modules import baseline_training_module, build_baseline, pose_dropout_mask
+from .config import BASELINES, TrainConfig, config_from_dict
 from .modules import CLIP_FRAMES, build_model, training_module
 from .sampler import GlobalBatchSampler, epoch_seed
 
@@ -199,7 +199,8 @@ def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dic
     train_set, dev_set = _datasets(cfg)
     torch.manual_seed(cfg.seed)
     if not resume:
-        model = build_model(cfg, len(train_set), train_set.stats, _vae_table(cfg, len(train_set)))
+        model = build_baseline(cfg, train_set.stats) if cfg.variant in BASELINES else \
+            build_model(cfg, len(train_set), train_set.stats, _vae_table(cfg, len(train_set)))
         state = None
         if rt.is_main:
             run.mkdir(parents=True, exist_ok=True)
@@ -208,7 +209,7 @@ def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dic
         raise CheckpointError(f"{run}: the checkpoint has {model.num_templates} templates but the training split "
                               f"now has {len(train_set)} usable clips; the data changed since the run started")
     model.to(rt.device).train()
-    module = training_module(model, cfg)
+    module = baseline_training_module(model, cfg) if cfg.variant in BASELINES else training_module(model, cfg)
     opt, sched = _optimiser(model, cfg)
     epoch, skip, step = 0, 0, 0
     if state is not None:

@@ -13,7 +13,7 @@ from ..models.config import GeneratorConfig, ModelConfig, VAEConfig
 from ..models.sdt import SDTModel
 from ..models.template_bank import batch_kl
 from ..models.vae import PoseVAE
-from .config import BASELINES, TrainConfig
+from .config import TrainConfig
 
 CLIP_FRAMES = 64
 
@@ -32,11 +32,8 @@ class Losses:
 
 def build_model(cfg: TrainConfig, num_templates: int, stats: SpeakerStats,
                 vae_table: torch.Tensor | None = None) -> SDTModel:
-    """A fresh model for ``cfg.variant`` with ``num_templates`` rows (the usable training clips)."""
-    if cfg.variant in BASELINES:
-        from .baseline_modules import build_baseline
-
-        return build_baseline(cfg, stats)
+    """A fresh model for ``cfg.variant`` with ``num_templates`` rows (the usable training clips); the baselines
+    are built by ``baseline_modules.build_baseline``."""
     speaker = stats.to_flat()
     if cfg.variant == "vae":
         config = ModelConfig(name=cfg.run_name, template_kind="vae", num_templates=num_templates, generator=None,
@@ -111,8 +108,4 @@ class VAETraining(nn.Module):
 
 
 def training_module(model: SDTModel, cfg: TrainConfig) -> nn.Module:
-    if cfg.variant in ("s2g", "moglow"):  # abd trains as a plain generator (L1)
-        from .baseline_modules import baseline_training_module
-
-        return baseline_training_module(model, cfg)
     return VAETraining(model, cfg) if cfg.variant == "vae" else GeneratorTraining(model, cfg)
