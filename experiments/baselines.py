@@ -199,8 +199,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("work", type=Path)
     parser.add_argument("--steps", type=int, default=100, help="optimiser steps of batch 32 for every model")
-    parser.add_argument("--vae-steps", type=int, default=400, help="optimiser steps of the pose VAE")
-    parser.add_argument("--chunk", type=int, default=20, help="steps per resumable chunk")
+    parser.add_argument("--vae-steps", type=int, default=200, help="optimiser steps of the pose VAE")
+    parser.add_argument("--chunk", type=int, default=50, help="steps per resumable chunk")
     # a quarter of the paper's widths (256 channels, 256/512/1024 in the discriminator, 800 LSTM units) keeps a
     # step within seconds on a shared 2-core CPU; the depths (layers, K = 12 flow steps) stay the paper's
     parser.add_argument("--channels", type=int, default=64, help="width of the conv models (SDT, S2G)")
