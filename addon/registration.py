@@ -10,6 +10,7 @@ from .ui import export_usd_operator, generate_operator, panels, preferences, pro
 
 CLASSES = (
     preferences.SDT_AddonPreferences,
+    preferences.SDT_OT_check_setup,
     properties.SDT_SceneSettings,
     generate_operator.SDT_OT_generate_gestures,
     export_usd_operator.SDT_OT_export_usd,

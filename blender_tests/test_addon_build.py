@@ -19,6 +19,7 @@ from helpers import REPO, BlenderTestCase
 ADDON_FILES = tuple(path.relative_to(REPO / "addon").as_posix() for path in sorted((REPO / "addon").rglob("*"))
                     if path.suffix in (".py", ".toml") and "__pycache__" not in path.parts)
 SPEECH = REPO.parent / "shared" / "fixtures" / "speech" / "arctic" / "arctic_a0007.wav"
+CORE_PYTHON = REPO / ".venv" / "bin" / "python"
 
 
 INSTALL_SCRIPT = """
@@ -37,6 +38,65 @@ vendor = sys.modules[module + ".core_link.core_path"].ensure_importable()
 print("RESULT " + json.dumps({"install": sorted(result), "enabled": module in bpy.context.preferences.addons,
                               "operator": hasattr(bpy.ops.sdt, "generate_gestures"), "vendor": str(vendor)}))
 """
+
+
+GENERATE_SCRIPT = """
+import json, sys
+zip_path, audio, take, out, block = sys.argv[sys.argv.index("--") + 1:]
+if block == "block-torch":  # a Blender whose Python has no torch, as Blender 3.4's system Python
+    class NoTorch:
+        def find_spec(self, name, path=None, target=None):
+            if name.partition(".")[0] == "torch":
+                raise ModuleNotFoundError("no torch in this Blender", name=name)
+    sys.meta_path.insert(0, NoTorch())
+import bpy
+import addon_utils
+if bpy.app.version >= (4, 2, 0):
+    bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
+    module = "bl_ext.user_default.sdt_gestures"
+else:
+    bpy.ops.preferences.addon_install(filepath=zip_path)
+    module = "sdt_gestures"
+    addon_utils.enable(module, default_set=True)
+vendor = sys.modules[module + ".core_link.core_path"].ensure_importable()
+check = bpy.ops.sdt.check_setup()
+report = sys.modules[module + ".ui.preferences"].last_check()
+bpy.ops.wm.open_mainfile(filepath=str(vendor / "rigs" / "default_character.blend"))
+bpy.context.scene.sdt.audio_path = audio
+bpy.context.view_layer.objects.active = bpy.data.objects["SDT_Character"]
+result = bpy.ops.sdt.generate_gestures(save_take=take, template="row:3")
+import sdt_core
+try:
+    import torch
+    torch_found = True
+except ImportError:
+    torch_found = False
+action = bpy.data.objects["SDT_Character"].animation_data.action
+json.dump({"check": sorted(check), "path": report.path, "findings": list(report.findings),
+           "result": sorted(result), "action": action.name if action else None,
+           "torch_loaded": "torch" in sys.modules, "torch_found": torch_found,
+           "numpy_engine_ran": "sdt_core.numpy_engine.handler" in sys.modules, "sdt_core": sdt_core.__file__},
+          open(out, "w"))
+"""
+
+TORCH_TAKE = """
+import sys
+import numpy as np
+from sdt_core.data import DEFAULT_MODEL
+from sdt_core.formats.checkpoint import load_model
+from sdt_core.inference.generate_file import generate_take
+from sdt_core.inference.template_choice import TemplateChoice
+take = generate_take(load_model(DEFAULT_MODEL), sys.argv[1], template=TemplateChoice("row", row=3), seed=0)
+np.save(sys.argv[2], take.keypoints)
+"""
+
+
+def _child_command(script: Path) -> list[str]:
+    """The same Blender in a child process: the 3.4 binary, or the bpy module's Python."""
+    if bpy.app.binary_path and Path(bpy.app.binary_path).name.startswith("blender"):
+        return [bpy.app.binary_path, "-b", "--factory-startup", "-noaudio", "--python-exit-code", "1",
+                "--python", str(script)]
+    return [sys.executable, str(script)]
 
 
 class BuildTest(BlenderTestCase):
@@ -102,6 +162,44 @@ class BuildTest(BlenderTestCase):
         assert result["operator"]
         assert result["vendor"].startswith(str(self.tmp))
         assert result["vendor"].endswith("sdt_gestures/_vendor")
+
+    def test_the_installed_zip_generates_with_no_core_python_and_no_torch(self):
+        """A fresh user folder, no core Python (PATH of the system only, no $SDT_PYTHON, no .venv beside the
+        installed add-on) and no torch: Check setup names the numpy engine, the take is baked from the zip's own
+        model, and it equals the torch path's take of the same speech and template within 1e-4."""
+        import numpy as np
+
+        if not CORE_PYTHON.is_file():
+            self.skipTest(f"no core Python at {CORE_PYTHON} for the torch take to compare with")
+        script, out, take = self.tmp / "generate.py", self.tmp / "generate.json", self.tmp / "numpy_take.npz"
+        script.write_text(GENERATE_SCRIPT)
+        env = {key: value for key, value in os.environ.items() if key not in ("SDT_PYTHON", "VIRTUAL_ENV",
+                                                                            "PYTHONPATH", "PYTHONHOME")}
+        env.update(PATH="/usr/bin:/bin", BLENDER_USER_RESOURCES=str(self.tmp / "gen_user"),
+                   BLENDER_USER_SCRIPTS=str(self.tmp / "gen_scripts"), BLENDER_USER_CONFIG=str(self.tmp / "gen_cfg"))
+        block = "keep" if bpy.app.version < (4, 0, 0) else "block-torch"  # 3.4's system Python has none
+        proc = subprocess.run([*_child_command(script), "--", str(self.zip_path), str(SPEECH), str(take), str(out),
+                               block], capture_output=True, text=True, timeout=600, env=env, cwd=str(self.tmp))
+        assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+        info = json.loads(out.read_text())
+        assert info["result"] == ["FINISHED"], info
+        assert info["path"] == "numpy", info["findings"]
+        assert any(line.startswith("core Python: none") for line in info["findings"]), info["findings"]
+        assert "(numpy engine in Blender's Python)" in proc.stdout
+        assert info["numpy_engine_ran"], info
+        assert not info["torch_loaded"], info
+        assert not info["torch_found"], info
+        assert info["sdt_core"].startswith(str(self.tmp / "gen_")), info["sdt_core"]  # the zip's copy and model
+        assert "arctic_a0007" in info["action"]
+        reference = self.tmp / "torch_take.npy"
+        proc = subprocess.run([str(CORE_PYTHON), "-c", TORCH_TAKE, str(SPEECH), str(reference)], cwd=str(REPO),
+                              capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        with np.load(take) as z:
+            ours = z["keypoints"]
+        theirs = np.load(reference)
+        assert ours.shape == theirs.shape == (60, 121, 2)
+        assert np.abs(ours - theirs).max() / np.abs(theirs).max() < 1e-4
 
     def test_unpacked_package_registers_from_its_vendor_folder(self):
         """Imported under its own name (as Blender does for a legacy install), it finds _vendor and registers."""

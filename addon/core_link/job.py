@@ -33,7 +33,8 @@ class Job:
 
     def __init__(self, mode: str, process: subprocess.Popen | None = None,
                  output: deque[str] | None = None) -> None:
-        self.mode = mode  # "in-process", "subprocess" (one-shot) or "subprocess (warm)"
+        self.mode = mode  # "in-process" (torch), "numpy" (the numpy engine), "subprocess" (one-shot) or
+        # "subprocess (warm)"
         self.progress = Progress()
         self.result: str | None = None  # the file written
         self.error: str | None = None  # a message for the user

@@ -17,12 +17,14 @@ import logging
 import os
 import threading
 from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 from sdt_core.worker.protocol import Failure, GenerateRequest, Progress, Request, Result, UsdRequest, write_request
 
 from . import warm_worker
-from .discovery import find_core_python
+from .discovery import ENV_PYTHON, find_core_python
 from .errors import RunnerError
 from .job import OUTPUT_LINES, Job
 from .process import read_replies, read_stderr, start_worker_process
@@ -61,13 +63,45 @@ def usd_in_process_available() -> bool:
     return True
 
 
-def start(request: GenerateRequest, work_dir: Path, python_preference: str = "") -> Job:
-    """Start a generation: in-process when possible, else in the core's Python (warm worker or one-shot)."""
+IN_PROCESS, WORKER, NUMPY = "in-process", "worker", "numpy"
+
+
+@dataclass(frozen=True)
+class PathChoice:
+    """Which path a generation takes (``IN_PROCESS``, ``WORKER`` or ``NUMPY``), the core Python of a worker, and
+    why, in words for the user (the preferences' "Check setup" shows it)."""
+
+    kind: str
+    python: str | None
+    reason: str
+
+
+def choose_path(python_preference: str = "") -> PathChoice:
+    """torch here, else a core Python that is set or found, else the numpy engine here.
+
+    A core Python set in the preferences or ``$SDT_PYTHON`` that cannot run the core is an error (RunnerError), not
+    a quiet switch to the slower numpy engine.
+    """
     if in_process_available():
+        return PathChoice(IN_PROCESS, None, "Blender's Python has torch and the full core")
+    try:
+        python = find_core_python(python_preference)
+    except RunnerError:
+        if python_preference or os.environ.get(ENV_PYTHON):
+            raise
+        return PathChoice(NUMPY, None, "Blender's Python has no torch and no core Python is set or found")
+    return PathChoice(WORKER, python, f"Blender's Python has no torch and the core Python {python} can run the core")
+
+
+def start(request: GenerateRequest, work_dir: Path, python_preference: str = "") -> Job:
+    """Start a generation on the path :func:`choose_path` picks."""
+    choice = choose_path(python_preference)
+    log.debug("generation path: %s (%s)", choice.kind, choice.reason)
+    if choice.kind == IN_PROCESS:
         return start_in_process(request)
-    python = find_core_python(python_preference)
-    log.debug("core Python: %s", python)
-    return start_worker(request, python, work_dir / "request.json")
+    if choice.kind == WORKER:
+        return start_worker(request, choice.python, work_dir / "request.json")
+    return start_numpy(request)
 
 
 def start_worker(request: Request, python: str, request_path: Path) -> Job:
@@ -103,7 +137,27 @@ class _Cancelled(Exception):
 
 def start_in_process(request: Request) -> Job:
     """The worker's handler (``sdt_core.worker.handlers.handle``) in a thread here, reporting to the job."""
-    job = Job(mode="in-process")
+    def handle(progress: Callable[[str, int, int], None]) -> Path:
+        from sdt_core.worker.handlers import handle
+
+        return handle(request, progress)
+
+    return _start_thread(handle, "in-process")
+
+
+def start_numpy(request: GenerateRequest) -> Job:
+    """The numpy engine (``sdt_core.numpy_engine.handler``) in a thread here: no torch, no core Python."""
+    def handle(progress: Callable[[str, int, int], None]) -> Path:
+        from sdt_core.numpy_engine.handler import generate
+
+        return generate(request, progress)
+
+    return _start_thread(handle, NUMPY)
+
+
+def _start_thread(handle: Callable[[Callable[[str, int, int], None]], Path], mode: str) -> Job:
+    """``handle(progress)`` in a thread, its result, error and progress reported to the returned job."""
+    job = Job(mode=mode)
 
     def progress(stage: str, done: int, total: int) -> None:
         if job.cancelled:
@@ -114,22 +168,21 @@ def start_in_process(request: Request) -> Job:
         code = 0
         try:
             from sdt_core.errors import SdtError
-            from sdt_core.worker.handlers import handle
 
             try:
-                job.put(Result(str(handle(request, progress))))
+                job.put(Result(str(handle(progress))))
             except SdtError as exc:
                 job.put(Failure(str(exc)))
                 code = 2
         except _Cancelled:
             code = 1
         except Exception as exc:  # reported like a crashed worker, with the traceback logged
-            log.exception("in-process generation failed")
+            log.exception("%s generation failed", mode)
             job.put(Failure(f"the core failed: {type(exc).__name__}: {exc}"))
             code = 1
         job.put_exit(code)
 
-    threading.Thread(target=work, name="sdt-generate", daemon=True).start()
+    threading.Thread(target=work, name=f"sdt-generate-{mode}", daemon=True).start()
     return job
 
 

@@ -6,7 +6,7 @@ numpy, but Debian's ``blender`` package runs the system Python and does not depe
 ``.venv``) where its numpy is and, if that build fits this interpreter (same Python version and ABI tag), puts a
 folder holding only that numpy (links, or a copy where links are not allowed) at the end of ``sys.path``. Nothing
 else of the core's environment becomes importable, so torch stays out of Blender. Otherwise it raises ImportError
-saying how to install numpy for Blender's Python.
+saying exactly how to install numpy for Blender's Python (:func:`install_advice`).
 """
 
 from __future__ import annotations
@@ -67,6 +67,17 @@ def _compatible(info: dict) -> str | None:
     return None
 
 
+def install_advice() -> str:
+    """What to install, for this Python: Debian's package for the system Python, else pip for Blender's own."""
+    version = ".".join(map(str, sys.version_info[:3]))
+    if sys.prefix == "/usr" and Path("/etc/debian_version").is_file():
+        return (f"install it with `sudo apt-get install python3-numpy` (Blender runs the system Python {version}), "
+                "or use a Blender from blender.org, which bundles numpy")
+    name = "python.exe" if os.name == "nt" else f"bin/python{sys.version_info[0]}.{sys.version_info[1]}"
+    return (f"install it with `\"{Path(sys.prefix) / name}\" -m pip install numpy` (Blender's own Python {version}), "
+            "or use a Blender from blender.org, which bundles numpy")
+
+
 def ensure_numpy(python_preference: str = "") -> str:
     """Make ``import numpy`` work here; returns where numpy came from ("own" or the folder borrowed)."""
     try:
@@ -78,8 +89,7 @@ def ensure_numpy(python_preference: str = "") -> str:
     from .discovery import find_core_python
     from .errors import RunnerError
 
-    advice = ("install numpy for Blender's Python (Debian/Ubuntu: apt-get install python3-numpy), or use a Blender "
-              "from blender.org, which bundles it")
+    advice = install_advice()
     try:
         python = find_core_python(python_preference)
         out = subprocess.run([python, "-c", _QUERY], capture_output=True, text=True, timeout=120, check=True)

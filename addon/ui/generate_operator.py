@@ -35,6 +35,10 @@ BACKGROUND_TIMEOUT_S = 1800.0
 STAGE_SPANS = {"loading model": (0.0, 0.1), "generating": (0.1, 0.9), "lifting": (0.9, 1.0)}
 
 
+_PATH_NAMES = {"in-process": "torch in Blender's Python", "numpy": "numpy engine in Blender's Python",
+               "subprocess": "core Python", "subprocess (warm)": "core Python, warm worker"}
+
+
 class SettingsError(AddonError):
     """A setting the user has to fix; the message says which."""
 
@@ -289,7 +293,8 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
                     raise
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
-            self.report({"INFO"}, f"baked {action.name!r} onto {self._settings.armature!r}")
+            path = _PATH_NAMES.get(job.mode, job.mode)
+            self.report({"INFO"}, f"baked {action.name!r} onto {self._settings.armature!r} ({path})")
             return {"FINISHED"}
         finally:
             self._cleanup_files()
