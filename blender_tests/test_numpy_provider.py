@@ -48,6 +48,19 @@ Path(out).write_text(json.dumps({"had_numpy": had, "hidden": hidden, "numpy": nu
                                  "torch": torch_here}))
 '''
 
+NO_NUMPY_CHILD = r'''
+import sys
+from pathlib import Path
+sys.path[:] = [p for p in sys.path if not (Path(p) / "numpy").is_dir()]
+repo = sys.argv[sys.argv.index("--") + 1]
+sys.path.insert(0, repo)
+import addon
+try:
+    addon.register()
+except ImportError as exc:
+    print("REGISTER FAILED: " + str(exc))
+'''
+
 
 @unittest.skipIf(bpy.app.version >= (4, 0, 0) or not Path(bpy.app.binary_path or "").name.startswith("blender"),
                  "needs the Blender 3.4 binary (the bpy module and official builds bundle numpy)")
@@ -68,3 +81,19 @@ class BorrowedNumpyTest(BlenderTestCase):
         self.assertEqual(info["result"], ["FINISHED"])
         self.assertIn("arctic_a0007", info["action"])
         self.assertFalse(info["torch"], "only numpy is borrowed, not the core's whole environment")
+
+    def test_no_numpy_and_no_core_says_what_to_install(self):
+        """No numpy of its own and no core to lend one: enabling fails with the command that installs it."""
+        tmp = Path(tempfile.mkdtemp(prefix="sdt_numpy_test_"))
+        self.addCleanup(shutil.rmtree, tmp, True)
+        script = tmp / "child.py"
+        script.write_text(NO_NUMPY_CHILD)
+        env = {**os.environ, "XDG_CACHE_HOME": str(tmp / "cache"), "SDT_PYTHON": "/usr/bin/false"}
+        proc = subprocess.run([bpy.app.binary_path, "-b", "--factory-startup", "-noaudio", "--python-exit-code", "1",
+                               "--python", str(script), "--", str(REPO)], capture_output=True, text=True, timeout=300,
+                              env=env)
+        failed = [line for line in proc.stdout.splitlines() if line.startswith("REGISTER FAILED: ")]
+        self.assertTrue(failed, proc.stdout[-3000:] + proc.stderr[-3000:])
+        self.assertIn("has no numpy and the core's Python could not lend one", failed[0])
+        self.assertIn("install it with `sudo apt-get install python3-numpy` (Blender runs the system Python 3.11",
+                      failed[0])

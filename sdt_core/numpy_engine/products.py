@@ -55,7 +55,7 @@ def _cpu_count() -> int:
         return os.cpu_count() or 1
 
 
-def _best_time(fn, repeats: int = 3) -> float:
+def _best_time(fn, repeats: int = 2) -> float:
     fn()
     best = float("inf")
     for _ in range(repeats):
@@ -69,11 +69,11 @@ _DEFAULT: Products | None = None
 
 
 def default_products() -> Products:
-    """The faster of ``matmul`` and threaded ``einsum`` on this numpy, measured once (about 0.1 s)."""
+    """The faster of ``matmul`` and threaded ``einsum`` on this numpy, measured once (about 0.05 s)."""
     global _DEFAULT
     if _DEFAULT is None:
         rng = np.random.default_rng(0)
-        cols = rng.standard_normal((2048, 576), dtype=np.float32)
+        cols = rng.standard_normal((512, 576), dtype=np.float32)
         weight = rng.standard_normal((64, 576), dtype=np.float32)
         t_matmul = _best_time(lambda: cols @ weight.T)
         t_einsum = _best_time(lambda: np.einsum("nk,ok->no", cols, weight))
