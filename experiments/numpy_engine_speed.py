@@ -1,6 +1,6 @@
 """Benchmark: 60 s of speech through the numpy engine inside both Blenders and through the torch path, in one run.
 
-    .venv/bin/python experiments/numpy_engine_speed.py [--seconds 60] [--repeats 3] [--json OUT]
+    .venv/bin/python experiments/numpy_engine_speed.py [--seconds 60] [--repeats 3] [--openblas DIR] [--json OUT]
 
 Writes the bundled demo speech (``sdt_core/data/demo_speech.wav``, 12 s) tiled to ``--seconds`` as 16-bit PCM WAVs
 at 16 kHz and at 44.1 kHz (soxr), then times ``generate_take`` with the default model, template row 0, on each:
@@ -10,7 +10,11 @@ at 16 kHz and at 44.1 kHz (soxr), then times ``generate_take`` with the default 
 * **numpy, bpy 5.0**: the numpy engine in a child Python that imports the bpy 5.0 module first (numpy 1.26 with
   OpenBLAS; audio through ``aud``);
 * **numpy, Blender 3.4**: the numpy engine in the Blender 3.4 binary's own Python (Debian's numpy 1.24 on the
-  reference BLAS; audio through ``aud``), started without the project's environment.
+  reference BLAS; audio through ``aud``), started without the project's environment;
+* with ``--openblas DIR``, also **numpy, Blender 3.4 + OpenBLAS**: the same with ``LD_LIBRARY_PATH=DIR``, a folder
+  holding OpenBLAS's ``libblas.so.3`` (what ``apt-get install libopenblas0`` switches Debian's numpy to; extracted
+  with ``apt-get download libopenblas0-pthread && dpkg-deb -x libopenblas0-pthread_*.deb x``, DIR
+  ``x/usr/lib/x86_64-linux-gnu/openblas-pthread``), to measure that advice without changing the system.
 
 Per path: the model load (the numpy engine's first load also times its matrix products once), and the median of
 ``--repeats`` takes after one warm-up take, end to end (decode, resample, mel, generator, pixels). The machine's
@@ -61,14 +65,16 @@ out = {"blender": bpy.app.version_string, "numpy": numpy.__version__, "import_s"
 for path in files:
     take = lambda: numpy_engine.generate_take(model, path, template=TemplateChoice("row", row=0), seed=0)
     take()
-    times = []
+    times, cpu = [], []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         take()
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
     t = time.perf_counter()
     numpy_engine.read_speech(path)
-    out["takes"][path] = {"take_s": statistics.median(times), "decode_s": time.perf_counter() - t}
+    out["takes"][path] = {"take_s": statistics.median(times), "cpu_s": statistics.median(cpu),
+                          "decode_s": time.perf_counter() - t}
 print("RESULT " + json.dumps(out), flush=True)
 '''
 
@@ -100,12 +106,13 @@ def torch_figures(files: list[Path], repeats: int) -> dict:
             generate_take(model, path, template=TemplateChoice("row", row=0), seed=0)
 
         take()
-        times = []
+        times, cpu = [], []
         for _ in range(repeats):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             take()
             times.append(time.perf_counter() - t)
-        out["takes"][str(path)] = {"take_s": statistics.median(times)}
+            cpu.append(time.process_time() - c)
+        out["takes"][str(path)] = {"take_s": statistics.median(times), "cpu_s": statistics.median(cpu)}
     return out
 
 
@@ -130,6 +137,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--blender", default="blender", help="the Blender 3.4 binary (default: blender on PATH)")
+    parser.add_argument("--openblas", type=Path, help="a folder with OpenBLAS's libblas.so.3 for an extra 3.4 row")
     parser.add_argument("--json", type=Path, help="also write the figures here")
     args = parser.parse_args(argv)
     load_before = os.getloadavg()
@@ -139,24 +147,28 @@ def main(argv: list[str]) -> int:
         script = folder / "child.py"
         script.write_text(CHILD)
         common = [str(REPO), str(DEFAULT_MODEL), str(args.repeats), *map(str, files)]
+        blender = [args.blender, "-b", "--factory-startup", "-noaudio", "--python-exit-code", "1", "--python",
+                   str(script), "--", *common]
         figures = {
             "torch": torch_figures(files, args.repeats),
             "numpy, bpy 5.0": child_figures([sys.executable, str(script), *common]),
-            "numpy, Blender 3.4": child_figures([args.blender, "-b", "--factory-startup", "-noaudio",
-                                                 "--python-exit-code", "1", "--python", str(script), "--", *common],
-                                                env=_plain_env()),
+            "numpy, Blender 3.4": child_figures(blender, env=_plain_env()),
         }
+        if args.openblas:
+            figures["numpy, 3.4 + OpenBLAS"] = child_figures(blender, env={**_plain_env(),
+                                                                            "LD_LIBRARY_PATH": str(args.openblas)})
     figures["machine"] = {"cpus": os.cpu_count(), "platform": platform.platform(), "processor": platform.machine(),
                           "load_before": load_before, "load_after": os.getloadavg(), "seconds": args.seconds}
     print(f"{args.seconds:g} s of speech, default model, median of {args.repeats} takes after a warm-up "
           f"({os.cpu_count()} CPUs; load average {load_before[0]:.1f} before, {os.getloadavg()[0]:.1f} after)")
-    print(f"{'path':<22}{'library':<20}{'products':<12}{'load s':>8}{'16 kHz WAV s':>14}{'44.1 kHz WAV s':>16}")
-    for name in ("torch", "numpy, bpy 5.0", "numpy, Blender 3.4"):
+    print("wall s (CPU s): a take end to end, from the WAV file to pixels")
+    print(f"{'path':<23}{'library':<18}{'products':<11}{'load s':>7}{'16 kHz WAV':>16}{'44.1 kHz WAV':>16}")
+    for name in [k for k in figures if k != "machine"]:
         row = figures[name]
-        library = f"torch {row['torch']}" if name == "torch" else f"numpy {row['numpy']}"
+        library = f"torch {row['torch'].split('+')[0]}" if name == "torch" else f"numpy {row['numpy']}"
         products = f"{row['threads']} threads" if name == "torch" else row["products"]
-        takes = [row["takes"][str(f)]["take_s"] for f in files]
-        print(f"{name:<22}{library:<20}{products:<12}{row['load_s']:>8.2f}{takes[0]:>14.2f}{takes[1]:>16.2f}")
+        cells = [f"{t['take_s']:.2f} ({t['cpu_s']:.2f})" for t in (row["takes"][str(f)] for f in files)]
+        print(f"{name:<23}{library:<18}{products:<11}{row['load_s']:>7.2f}{cells[0]:>16}{cells[1]:>16}")
     if args.json:
         args.json.write_text(json.dumps(figures, indent=1, default=str))
     return 0
