@@ -36,6 +36,7 @@ class Job:
         self.mode = mode  # "in-process" (torch), "numpy" (the numpy engine), "subprocess" (one-shot) or
         # "subprocess (warm)"
         self.progress = Progress()
+        self.stages: list[str] = []  # every stage reported so far, in order (a poll may take several at once)
         self.result: str | None = None  # the file written
         self.error: str | None = None  # a message for the user
         self._process = process
@@ -115,6 +116,8 @@ class Job:
     def _take(self, message: Reply | _Exit) -> None:
         if isinstance(message, Progress):
             self.progress = message
+            if message.stage and (not self.stages or self.stages[-1] != message.stage):
+                self.stages.append(message.stage)
         elif isinstance(message, Result):
             self.result = message.path
         elif isinstance(message, Failure):

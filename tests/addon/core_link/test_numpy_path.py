@@ -30,11 +30,9 @@ def _request(tmp_path, name: str) -> GenerateRequest:
 
 
 def _run(job):
-    stages = []
     while not job.poll():
-        stages.append(job.progress.stage)
         time.sleep(0.01)
-    return stages
+    return job.stages
 
 
 @pytest.mark.slow

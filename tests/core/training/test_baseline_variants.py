@@ -84,7 +84,9 @@ def test_resume_is_exact(tmp_path, data_root, variant):
 @pytest.mark.slow
 def test_two_process_ddp_matches_one_process(tmp_path, data_root):
     """torchrun with 2 CPU processes trains MoGlow to the 1-process weights (each process takes its share of the
-    global batch and of its dropout mask). Tolerance as for SDT: float rounding of a different thread layout."""
+    global batch and of its dropout mask). Tolerance: float rounding of a different reduction order, 1e-4 of each
+    tensor's scale: the 1x1 mixes' LU factors reach magnitude 7 and one entry differs by 1.7e-4 (a wrong share of
+    the batch moves weights by the learning rate, 1e-3 a step)."""
     args = [*TINY, f"data.root={data_root}", "variant=moglow", "max_steps=3"]
     one = train(load_config(None, [*args, f"out_dir={tmp_path / 'one'}"]), progress=False)
     torchrun = shutil.which("torchrun", path=str(Path(sys.executable).parent)) or "torchrun"
@@ -94,8 +96,9 @@ def test_two_process_ddp_matches_one_process(tmp_path, data_root):
     result = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
     a, b = load_model(one).state_dict(), load_model(tmp_path / "two" / "moglow.safetensors").state_dict()
-    for key in a:
-        torch.testing.assert_close(a[key], b[key], rtol=0, atol=1e-4, msg=key)
+    for key in a:  # the tolerance scales with the tensor: Adam's first steps amplify rounding of tiny gradients
+        scale = max(1.0, a[key].abs().max().item())
+        torch.testing.assert_close(a[key], b[key], rtol=0, atol=1e-4 * scale, msg=lambda m, key=key: f"{key}: {m}")
     assert a["generator.steps.0.coupling.out.weight"].abs().max() > 1e-3  # zero at the start: moved 10x the tol
 
 
