@@ -133,8 +133,8 @@ def read_speech(path: str | Path, *, backend: Backend = "auto", min_seconds: flo
                 max_seconds: float = 4 * 3600) -> Speech:
     """Decode ``path`` to 16 kHz mono float32 with ``backend`` (``auto``: the first of :func:`available_backends`).
 
-    The numpy engine holds the whole file in memory (16 kHz float32: 230 MB per hour), where the torch path
-    streams it.
+    The numpy engine holds the whole decoded file in memory (at 44.1 kHz mono float32, 635 MB per hour, then its
+    16 kHz samples), where the torch path streams it.
     """
     path = Path(path)
     _check_file(path)
