@@ -1,1 +1,2 @@
-"""Speech audio for the model: decoding any file to 16 kHz mono (``decode``) and the mel front-end (``mel``)."""
+"""Speech audio for the model: its sample rate (``rate``), decoding any file to it as mono (``decode``) and the mel
+front-end (``mel``)."""

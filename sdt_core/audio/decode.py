@@ -2,7 +2,8 @@
 
 ``probe_audio`` checks a file before any decoding; ``stream_audio`` decodes it block by block (downmix by averaging
 the channels, streaming soxr resampling to :data:`SAMPLE_RATE`), so memory does not grow with the file's length;
-``load_audio`` joins the blocks. ``decode_array`` applies the same steps to samples already in memory. Every problem
+``stream_probed`` does the same for a file already probed (so that it is probed once); ``load_audio`` joins the
+blocks. ``decode_array`` applies the same steps to samples already in memory. Every problem
 with the input raises :class:`~sdt_core.errors.AudioError` naming the file (or "audio array") and what is wrong.
 """
 
@@ -19,9 +20,10 @@ import soundfile as sf
 import soxr
 
 from ..errors import AudioError
+from .rate import SAMPLE_RATE
 
-SAMPLE_RATE = 16000
-"""The model's sample rate in Hz; every decoded signal comes out at this rate."""
+__all__ = ["SAMPLE_RATE", "AudioInfo", "audio_sha256", "decode_array", "load_audio", "probe_audio", "stream_audio",
+           "stream_probed"]
 
 _FORMATS = "wav, flac, ogg, mp3"
 
@@ -80,14 +82,15 @@ def probe_audio(path: str | Path, *, min_seconds: float = 0.5, max_seconds: floa
 
 
 class _Decoder:
-    """Turns consecutive ``(n, channels)`` float32 blocks at ``sample_rate`` into 16 kHz mono float32 pieces."""
+    """Turns consecutive ``(n, channels)`` float32 blocks at ``sample_rate`` into mono float32 pieces at ``target``
+    (the model's rate, 16 kHz)."""
 
-    def __init__(self, name: str, sample_rate: int) -> None:
+    def __init__(self, name: str, sample_rate: int, target: int = SAMPLE_RATE) -> None:
         self.name = name
         self.sample_rate = sample_rate
         self.frames_in = 0  # input frames seen so far, for the time of a bad sample
-        self._resampler = (None if sample_rate == SAMPLE_RATE else
-                           soxr.ResampleStream(sample_rate, SAMPLE_RATE, 1, dtype="float32", quality="HQ"))
+        self._resampler = (None if sample_rate == target else
+                           soxr.ResampleStream(sample_rate, target, 1, dtype="float32", quality="HQ"))
 
     def push(self, block: np.ndarray, *, last: bool) -> np.ndarray:
         """Check, downmix and resample one block; ``last=True`` flushes the resampler's tail."""
@@ -108,13 +111,22 @@ def stream_audio(path: str | Path, *, block_seconds: float = 30.0, min_seconds: 
     """Probe ``path`` now, then yield it as 1-D 16 kHz mono float32 pieces, decoding one block at a time."""
     if not block_seconds > 0:
         raise ValueError(f"block_seconds must be positive, got {block_seconds}")
-    info = probe_audio(path, min_seconds=min_seconds, max_seconds=max_seconds)
-    return _stream(info, max(1, math.ceil(block_seconds * info.sample_rate)))
+    return stream_probed(probe_audio(path, min_seconds=min_seconds, max_seconds=max_seconds),
+                         block_seconds=block_seconds)
 
 
-def _stream(info: AudioInfo, block_frames: int) -> Iterator[np.ndarray]:
-    """The generator behind :func:`stream_audio`; the file stays open only while it runs."""
-    decoder = _Decoder(str(info.path), info.sample_rate)
+def stream_probed(info: AudioInfo, *, block_seconds: float = 30.0,
+                  sample_rate: int = SAMPLE_RATE) -> Iterator[np.ndarray]:
+    """The file ``info`` describes (what :func:`probe_audio` returned) as 1-D mono float32 pieces at
+    ``sample_rate`` (a model's ``config.audio.sample_rate``; 16 kHz by default), decoded one block at a time."""
+    if not block_seconds > 0:
+        raise ValueError(f"block_seconds must be positive, got {block_seconds}")
+    return _stream(info, max(1, math.ceil(block_seconds * info.sample_rate)), sample_rate)
+
+
+def _stream(info: AudioInfo, block_frames: int, target: int) -> Iterator[np.ndarray]:
+    """The generator behind :func:`stream_probed`; the file stays open only while it runs."""
+    decoder = _Decoder(str(info.path), info.sample_rate, target)
     try:
         f = sf.SoundFile(str(info.path))
     except (RuntimeError, OSError) as exc:  # soundfile.info had succeeded: the file changed in between

@@ -22,6 +22,7 @@ import torch
 from torch import nn
 
 from ..audio.decode import load_audio
+from ..audio.rate import SAMPLE_RATE
 from ..data import DEFAULT_MODEL, DEMO_SPEECH
 from ..formats.checkpoint import load_model, save_model
 from ..formats.take_file import save_take
@@ -33,12 +34,12 @@ from ..models.sdt import SDTModel
 
 
 def _speech_file(seconds: float, folder: Path) -> Path:
-    """The bundled demo speech repeated to ``seconds``, written as 16-bit PCM WAV at 16 kHz."""
+    """The bundled demo speech repeated to ``seconds``, written as 16-bit PCM WAV at the model input rate (16 kHz)."""
     demo = load_audio(DEMO_SPEECH)
-    n = int(seconds * 16000)
+    n = int(seconds * SAMPLE_RATE)
     wave = np.tile(demo, n // demo.size + 1)[:n]
     path = folder / f"speech_{seconds:g}s.wav"
-    sf.write(path, wave, 16000, subtype="PCM_16")
+    sf.write(path, wave, SAMPLE_RATE, subtype="PCM_16")
     return path
 
 
@@ -172,7 +173,8 @@ def run_benchmark(model_path: str | None = None, seconds: float = 60.0, long_min
 
         # The generator alone on one window of the length the speed test used, and its conv FLOPs.
         frames = window_length(take.num_frames, WindowConfig())
-        wave = torch.from_numpy(load_audio(speech)[: frame_to_sample(frames)].copy())
+        rates = model.config.audio
+        wave = torch.from_numpy(load_audio(speech)[: frame_to_sample(frames, rates.fps, rates.sample_rate)].copy())
         template = model.template_table()[:1] if model.templates is not None else None
         with torch.no_grad():
             mel = model.mel(wave)

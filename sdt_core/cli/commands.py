@@ -17,29 +17,24 @@ log = logging.getLogger("sdt")
 def cmd_generate(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from ..data import resolve_model_path
-    from ..formats.checkpoint import load_model, model_id
-    from ..formats.take_file import save_take
-    from ..inference.generate_file import generate_take
+    from ..inference.generate_file import generate_file
     from ..inference.template_choice import TemplateChoice
     from ..inference.windows import WindowConfig
 
-    model_file = resolve_model_path(args.model)
-    model = load_model(model_file)
-    choice = TemplateChoice.parse(args.template)
+    choice = TemplateChoice.parse(args.template)  # parsed once, here at the command line
     out = Path(args.output) if args.output else Path(args.audio).with_suffix(f".take.{args.format}")
     try:
         windows = WindowConfig(args.window, args.overlap)
     except ValueError as exc:
         raise SdtError(str(exc)) from exc
     with tqdm(total=0, unit="frame", desc="generating", disable=args.quiet, leave=False) as bar:
-        def progress(done: int, total: int) -> None:
-            bar.total = total
-            bar.update(done - bar.n)
+        def progress(stage: str, done: int, total: int) -> None:
+            if stage == "generating":
+                bar.total = total
+                bar.update(done - bar.n)
 
-        take = generate_take(model, args.audio, template=choice, seed=args.seed, model_id=model_id(model_file),
-                             windows=windows, progress=progress, temperature=args.temperature)
-    save_take(take, out, args.format)
+        take = generate_file(args.audio, out, model=args.model, template=choice, seed=args.seed, windows=windows,
+                             temperature=args.temperature, fmt=args.format, progress=progress).take
     summary = {"output": str(out), "frames": take.num_frames, "fps": take.fps, "duration_s": round(take.duration, 3),
                "template": take.template_info, "model_id": take.model_id}
     print(json.dumps(summary))

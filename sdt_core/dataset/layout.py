@@ -31,6 +31,7 @@ from typing import BinaryIO, Final, NamedTuple
 
 import numpy as np
 
+from ..audio.rate import SAMPLE_RATE as MODEL_SAMPLE_RATE
 from ..errors import DataError, KeypointError
 from ..formats.atomic import atomic_write
 from ..keypoints import NUM_OPENPOSE_POINTS, SpeakerStats
@@ -38,7 +39,7 @@ from ..keypoints import NUM_OPENPOSE_POINTS, SpeakerStats
 logger = logging.getLogger(__name__)
 
 FPS: Final = 15
-SAMPLE_RATE: Final = 16000
+SAMPLE_RATE: Final = MODEL_SAMPLE_RATE  # the dataset stores speech at the model's rate
 NUM_FRAMES: Final = 64
 # The reference asks for 68,267 samples and keeps int(int(L / (16000/15)) * 16000/15) = 68,266 of them (digest §2.6).
 CLIP_SAMPLES: Final = math.floor(NUM_FRAMES * SAMPLE_RATE / FPS)

@@ -1,9 +1,10 @@
 """Windows for audio of any length, without torch: the plan, the sample buffer and the cross-fade blending.
 
-The audio arrives as a stream of 16 kHz blocks. Each window of ``window`` frames (16 s by default) goes through
-a model on its own; consecutive windows overlap by at least ``overlap`` frames and are cross-faded there with a
-raised-cosine ramp. Only the current window's samples and the not-yet-final tail are held, so memory does not grow
-with the audio beyond the output keypoints themselves.
+The audio arrives as a stream of blocks at the model's sample rate (16 kHz). Each window of ``window`` frames
+(24 s by default) goes through a model on its own; consecutive windows overlap by at least ``overlap`` frames and
+are cross-faded there with a raised-cosine ramp. Only the current window's samples and the not-yet-final tail are
+held, so memory does not grow with the audio beyond the output keypoints themselves. Frame and sample rates are the
+model's (``config.audio``); the defaults are the reference's (15 fps, 16 kHz), for callers without a model.
 
 Both generators drive this module: the torch core (``windows.py``) and the numpy engine
 (``sdt_core.numpy_engine``), each with its own ``infer`` callable, so the two cut and blend long audio identically.
@@ -17,16 +18,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SAMPLE_RATE = 16000
+from ..audio.rate import SAMPLE_RATE
+from ..models.config import AudioConfig
+
+REFERENCE_FPS = AudioConfig().fps  # 15: the default frame rate where no model is at hand
 MIN_WINDOW_FRAMES = 64  # shorter audio is padded with silence to one training-clip length, then cropped
 
 ProgressFn = Callable[[int], None]  # called with the number of frames finished so far
-InferFn = Callable[[np.ndarray, int], np.ndarray]  # (16 kHz samples (N,), frames) -> raw output (frames, 2K)
+InferFn = Callable[[np.ndarray, int], np.ndarray]  # (samples (N,), frames) -> raw output (frames, 2K)
 
 
 @dataclass(frozen=True)
 class WindowConfig:
-    """Window length and minimum overlap in frames (15 fps). The reference demo ran windows up to 24 s."""
+    """Window length and minimum overlap in keypoint frames (at the reference's 15 fps, 360 frames are 24 s, the
+    reference demo's longest window)."""
 
     window: int = 360  # 24 s, the reference demo's longest input
     overlap: int = 30  # 2 s
@@ -42,14 +47,15 @@ class WindowConfig:
         return self.window - self.overlap
 
 
-def frame_to_sample(frame: int, fps: int = 15) -> int:
-    """First audio sample of keypoint frame ``frame`` (frame f covers samples [f·1066.67, (f+1)·1066.67))."""
-    return frame * SAMPLE_RATE // fps
+def frame_to_sample(frame: int, fps: int = REFERENCE_FPS, sample_rate: int = SAMPLE_RATE) -> int:
+    """First audio sample of keypoint frame ``frame`` (at 15 fps and 16 kHz, frame f covers samples
+    [f·1066.67, (f+1)·1066.67))."""
+    return frame * sample_rate // fps
 
 
-def frames_in(samples: int, fps: int = 15) -> int:
-    """Keypoint frames in ``samples`` samples, as the reference counts them: floor(samples · 15 / 16000)."""
-    return samples * fps // SAMPLE_RATE
+def frames_in(samples: int, fps: int = REFERENCE_FPS, sample_rate: int = SAMPLE_RATE) -> int:
+    """Keypoint frames in ``samples`` samples, as the reference counts them: floor(samples · fps / sample rate)."""
+    return samples * fps // sample_rate
 
 
 class _SampleBuffer:
@@ -131,12 +137,13 @@ class _Blender:
         return np.concatenate(parts) if parts else np.zeros((0, 0), np.float32)
 
 
-def run_padded(infer: InferFn, wave: np.ndarray, frames: int, fps: int = 15) -> np.ndarray:
+def run_padded(infer: InferFn, wave: np.ndarray, frames: int, fps: int = REFERENCE_FPS,
+               sample_rate: int = SAMPLE_RATE) -> np.ndarray:
     """``infer`` on one window; a window under :data:`MIN_WINDOW_FRAMES` is padded with silence, then cropped."""
     padded = frames
     if frames < MIN_WINDOW_FRAMES:
         padded = MIN_WINDOW_FRAMES
-        wave = np.concatenate([wave, np.zeros(frame_to_sample(padded, fps) - wave.size, np.float32)])
+        wave = np.concatenate([wave, np.zeros(frame_to_sample(padded, fps, sample_rate) - wave.size, np.float32)])
     return infer(np.ascontiguousarray(wave), padded)[:frames]  # (frames, 2K)
 
 
@@ -152,8 +159,10 @@ def window_length(total_frames: int, cfg: WindowConfig) -> int:
 
 
 def generate_windows(infer: InferFn, blocks: Iterable[np.ndarray], *, fps: int, expected_samples: int,
-                     windows: WindowConfig | None = None, progress: ProgressFn | None = None) -> np.ndarray:
-    """Stream of 16 kHz mono blocks -> the blended raw output ``(F, 2K)`` of ``infer`` over every window.
+                     windows: WindowConfig | None = None, progress: ProgressFn | None = None,
+                     sample_rate: int = SAMPLE_RATE) -> np.ndarray:
+    """Stream of mono blocks at ``sample_rate`` -> the blended raw output ``(F, 2K)`` of ``infer`` over every
+    window (``fps`` and ``sample_rate``: the model's).
 
     Args:
         infer: one window's samples and frame count -> its raw output ``(frames, 2K)`` (see :func:`run_padded`).
@@ -164,29 +173,29 @@ def generate_windows(infer: InferFn, blocks: Iterable[np.ndarray], *, fps: int, 
     Audio that fits one window goes through ``infer`` whole, exactly as the reference's demo does.
     """
     windows = windows or WindowConfig()
-    planned = frames_in(expected_samples, fps)
+    planned = frames_in(expected_samples, fps, sample_rate)
     length = window_length(planned, windows)
     step = length - windows.overlap
     buf, blend = _SampleBuffer(blocks), _Blender()
 
     def run(start: int, frames: int) -> None:
-        lo, hi = frame_to_sample(start, fps), frame_to_sample(start + frames, fps)
-        blend.add(start, run_padded(infer, buf.take(lo, hi), frames, fps))
+        lo, hi = frame_to_sample(start, fps, sample_rate), frame_to_sample(start + frames, fps, sample_rate)
+        blend.add(start, run_padded(infer, buf.take(lo, hi), frames, fps, sample_rate))
         buf.drop_before(lo)
         if progress:
             progress(blend.finished)
 
     start = 0
     # Full windows while more audio follows them; the stream, not the estimate, decides when to stop.
-    while planned > windows.window and buf.fill_to(frame_to_sample(start + length, fps) + 1):
+    while planned > windows.window and buf.fill_to(frame_to_sample(start + length, fps, sample_rate) + 1):
         run(start, length)
         start += step
     buf.read_all()
-    total = frames_in(buf.end, fps)
+    total = frames_in(buf.end, fps, sample_rate)
     if total == 0:
         raise ValueError("the audio is shorter than one keypoint frame")
     if blend.tail is None:  # one window holds it all: the whole audio at once, as the reference's demo does
-        blend.add(0, run_padded(infer, buf.take(0, buf.end), total, fps))
+        blend.add(0, run_padded(infer, buf.take(0, buf.end), total, fps, sample_rate))
     elif blend.tail_start + len(blend.tail) < total:  # the last window, flush with the end
         start = max(total - length, blend.tail_start + 1)
         run(start, total - start)

@@ -38,13 +38,13 @@ def _run_window(model: SDTModel, wave: np.ndarray, frames: int, template: torch.
         mel = model.mel(torch.from_numpy(samples))  # (1, 80, T_mel)
         return model.generator.forward_raw(mel, padded, template, **(noise or {}))[0].T.numpy()  # (T, 2K)
 
-    return run_padded(infer, wave, frames, model.config.audio.fps)
+    return run_padded(infer, wave, frames, model.config.audio.fps, model.config.audio.sample_rate)
 
 
 def generate_normalised(model: SDTModel, blocks: Iterable[np.ndarray], template: np.ndarray | None, *,
                         expected_samples: int, windows: WindowConfig | None = None,
                         progress: ProgressFn | None = None, noise: dict | None = None) -> np.ndarray:
-    """Stream of 16 kHz mono blocks -> normalised hierarchical keypoints ``(F, 2, K)`` (the model's space).
+    """Stream of mono blocks at the model's sample rate -> normalised hierarchical keypoints ``(F, 2, K)``.
 
     Args:
         expected_samples: the stream's length as probed from the file (see ``window_plan.generate_windows``).
@@ -54,6 +54,6 @@ def generate_normalised(model: SDTModel, blocks: Iterable[np.ndarray], template:
     """
     code = torch.from_numpy(np.asarray(template, np.float32))[None] if template is not None else None
     raw = generate_windows(lambda wave, frames: _run_window(model, wave, frames, code, noise), blocks,
-                           fps=model.config.audio.fps, expected_samples=expected_samples, windows=windows,
-                           progress=progress)  # (F, 2K)
+                           fps=model.config.audio.fps, sample_rate=model.config.audio.sample_rate,
+                           expected_samples=expected_samples, windows=windows, progress=progress)  # (F, 2K)
     return raw.reshape(raw.shape[0], 2, -1)  # (F, 2, K)

@@ -10,6 +10,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from ..audio.rate import SAMPLE_RATE
 from ..errors import ConfigError
 from .baseline_configs import FAMILY_CONFIGS
 
@@ -18,7 +19,7 @@ from .baseline_configs import FAMILY_CONFIGS
 class AudioConfig:
     """Speech front-end: a linear-power mel spectrogram exactly as the reference computes it (no log)."""
 
-    sample_rate: int = 16000  # Hz
+    sample_rate: int = SAMPLE_RATE  # Hz
     fps: int = 15  # keypoint frames per second
     n_fft: int = 512
     win_length: int = 400  # periodic Hann, centred in n_fft

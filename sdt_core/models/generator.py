@@ -9,7 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .config import GeneratorConfig
+from .config import AudioConfig, GeneratorConfig
 from .layers import ConvNormAct, Head1d, upsample_to
 
 
@@ -69,11 +69,16 @@ MIN_FRAMES = 32  # five halvings must leave at least one time step
 
 
 class Generator(nn.Module):
-    """Mel spectrogram + template -> normalised hierarchical keypoints."""
+    """Mel spectrogram + template -> normalised hierarchical keypoints.
 
-    def __init__(self, cfg: GeneratorConfig) -> None:
+    ``audio`` is the front-end the mel comes from (hop, sample rate) and the keypoint frame rate: it sets the frame
+    count when none is given.
+    """
+
+    def __init__(self, cfg: GeneratorConfig, audio: AudioConfig | None = None) -> None:
         super().__init__()
         self.cfg = cfg
+        self.audio = audio or AudioConfig()
         self.audio_encoder = AudioEncoder(cfg)
         self.unet = UNet1d(cfg.channels + cfg.template_dim, cfg)
         self.head = Head1d(cfg.channels, 2 * cfg.num_points, norm=cfg.norm, leaky_slope=cfg.leaky_slope)
@@ -104,19 +109,22 @@ class Generator(nn.Module):
         """Args:
             mel: ``(B, n_mels, T_mel)`` linear-power mel at 100 frames/s.
             template: ``(B, template_dim)``; ignored shape check when the model has no template input.
-            num_frames: keypoint frames to produce; default ``round((T_mel - 1) · 0.15)``, the frame count
-                of the audio that gave this mel at 16 kHz, hop 160, 15 fps.
+            num_frames: keypoint frames to produce; default: the frame count of the audio that gave this mel
+                (:func:`frames_for_mel` with the generator's audio config: ``round((T_mel - 1) · 0.15)`` at
+                16 kHz, hop 160, 15 fps).
 
         Returns:
             ``(B, T, 2, K)`` normalised hierarchical coordinates, ``[..., 0, k]`` x and ``[..., 1, k]`` y.
         """
         if num_frames is None:
-            num_frames = frames_for_mel(mel.shape[-1])
+            num_frames = frames_for_mel(mel.shape[-1], self.audio)
         raw = self.forward_raw(mel, num_frames, template)
         b, _, t = raw.shape
         return raw.permute(0, 2, 1).reshape(b, t, 2, self.cfg.num_points)  # (B, T, 2, K)
 
 
-def frames_for_mel(mel_frames: int, hop_length: int = 160, sample_rate: int = 16000, fps: int = 15) -> int:
-    """Keypoint frames matching a mel of ``mel_frames`` frames (427 -> 64, 1201 -> 180, 6001 -> 900)."""
-    return round((mel_frames - 1) * hop_length * fps / sample_rate)
+def frames_for_mel(mel_frames: int, audio: AudioConfig | None = None) -> int:
+    """Keypoint frames matching a mel of ``mel_frames`` frames at ``audio``'s hop and rates (default: the
+    reference's, 427 -> 64, 1201 -> 180, 6001 -> 900)."""
+    audio = audio or AudioConfig()
+    return round((mel_frames - 1) * audio.hop_length * audio.fps / audio.sample_rate)

@@ -28,7 +28,7 @@ class SDTModel(nn.Module):
         super().__init__()
         self.config = config
         self.mel = MelSpectrogram(config.audio)
-        self.generator = Generator(config.generator) if config.generator else None
+        self.generator = Generator(config.generator, config.audio) if config.generator else None
         dim = self.template_dim
         self.templates = (TemplateBank(config.num_templates, dim, frames=config.template_frames,
                                        trainable=config.template_kind == "bp")

@@ -22,11 +22,12 @@ from typing import Literal
 
 import numpy as np
 
+from ..audio.rate import SAMPLE_RATE as MODEL_SAMPLE_RATE
 from ..errors import AudioError
 from .resample import resample
 from .wav import read_layout, read_samples
 
-SAMPLE_RATE = 16000
+SAMPLE_RATE = MODEL_SAMPLE_RATE  # the model input rate, defined once in sdt_core.audio.rate
 Backend = Literal["auto", "aud", "soundfile", "wav"]
 BACKENDS: tuple[str, ...] = ("auto", "aud", "soundfile", "wav")
 

@@ -33,7 +33,9 @@ import numpy as np
 from scipy import fft as sp_fft
 from scipy import signal
 
-SAMPLE_RATE: Final = 16000
+from ..audio.rate import SAMPLE_RATE as MODEL_SAMPLE_RATE
+
+SAMPLE_RATE: Final = MODEL_SAMPLE_RATE  # the benchmark speaker's speech is at the model's rate
 FPS: Final = 15
 HOP: Final = 160  # analysis hop in samples (100 Hz)
 ENV_WINDOW: Final = 400  # 25 ms energy window of the analysis grid

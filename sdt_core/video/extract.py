@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, BinaryIO, Final, Protocol
 
 import numpy as np
 
+from ..audio.rate import SAMPLE_RATE as MODEL_SAMPLE_RATE
 from ..errors import DataError, SdtError
 from ..formats.atomic import atomic_write
 
@@ -43,7 +44,7 @@ if TYPE_CHECKING:
 # Importing this module stays cheap (numpy and the standard library: the command line builds its options from
 # add_arguments); audio, OpenCV, tqdm, the mapping and mediapipe are imported where they are used.
 FPS: Final = 15  # the raw-video rate prepare needs, sdt_core.dataset.layout.FPS (a test checks they agree)
-SAMPLE_RATE: Final = 16000  # sdt_core.audio.decode.SAMPLE_RATE (a test checks)
+SAMPLE_RATE: Final = MODEL_SAMPLE_RATE  # the raw videos' speech is at the model's rate
 
 logger = logging.getLogger(__name__)
 

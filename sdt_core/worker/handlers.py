@@ -7,52 +7,40 @@ load lazily, on the first generation.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from .protocol import GenerateRequest, Request, UsdRequest
 
+if TYPE_CHECKING:
+    from ..inference.generate_file import ModelCache
+
 ProgressFn = Callable[[str, int, int], None]  # (stage, done, total)
 
-_MODELS: dict[tuple[str, int, int], Any] = {}  # (path, mtime, size) -> model, for the warm worker
 
+@functools.cache
+def models() -> ModelCache:
+    """This process's model cache: a warm worker loads (and hashes) each model file once, not once per request."""
+    from ..inference.generate_file import ModelCache
 
-def _cached_model(path: Path, load: Callable[[Path], Any]) -> Any:
-    """The model in ``path``, loaded once while the file is unchanged (the last two kept)."""
-    try:
-        stat = Path(path).stat()
-    except OSError:
-        return load(path)  # load_model names the missing file
-    key = (str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size)
-    if key not in _MODELS:
-        while len(_MODELS) >= 2:
-            _MODELS.pop(next(iter(_MODELS)))
-        _MODELS[key] = load(path)
-    return _MODELS[key]
+    return ModelCache()
 
 
 def generate(request: GenerateRequest, progress: ProgressFn) -> Path:
     """Generate the take (and lift it when the request has a rig); returns the take file written."""
-    from ..data import resolve_model_path
-    from ..formats.checkpoint import load_model, model_id
-    from ..formats.take_file import save_take
-    from ..inference.generate_file import generate_take
+    from ..inference.generate_file import generate_file
 
-    model_file = resolve_model_path(request.model or None)
-    progress("loading model", 0, 1)
-    model = _cached_model(model_file, load_model)
-    take = generate_take(model, request.audio, template=request.template, seed=request.seed,
-                         model_id=model_id(model_file),
-                         progress=lambda done, total: progress("generating", done, total))
-    out = save_take(take, request.output)
+    made = generate_file(request.audio, request.output, model=request.model, models=models(),
+                         template=request.template, seed=request.seed, progress=progress)
     if request.lifted is not None:
         from ..lifting.take_files import lift_take_file
 
         progress("lifting", 0, 1)
-        lift_take_file(take, request.rig, request.lifted, fps=request.fps or take.fps,
+        lift_take_file(made.take, request.rig, request.lifted, fps=request.fps or made.take.fps,
                        smoothing=request.smoothing, strength=request.strength)
-    return out
+    return made.path
 
 
 def write_usd(request: UsdRequest, progress: ProgressFn) -> Path:

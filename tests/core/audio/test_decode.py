@@ -18,6 +18,7 @@ from sdt_core.audio.decode import (
     load_audio,
     probe_audio,
     stream_audio,
+    stream_probed,
 )
 from sdt_core.errors import AudioError
 from tests.conftest import SPEECH
@@ -134,6 +135,17 @@ def test_streaming_16k_is_exact_and_bounded() -> None:
     pieces = list(stream_audio(DEMO_WAV, block_seconds=0.37))
     assert max(len(p) for p in pieces) == 5920  # 0.37 s × 16000: one block at a time, never the whole file
     np.testing.assert_array_equal(np.concatenate(pieces), load_audio(DEMO_WAV))
+
+
+def test_a_probed_file_streams_at_the_rate_asked_for() -> None:
+    """stream_probed decodes what probe_audio described (no second probe): 16 kHz as stream_audio gives it, or
+    another model's rate (8 kHz: half the samples, the tone of the speech kept)."""
+    info = probe_audio(ARCTIC_WAV)
+    at_16k = np.concatenate(list(stream_probed(info)))
+    np.testing.assert_array_equal(at_16k, load_audio(ARCTIC_WAV))
+    at_8k = np.concatenate(list(stream_probed(info, sample_rate=8000, block_seconds=0.37)))
+    assert len(at_8k) == round(info.frames * 8000 / info.sample_rate)
+    assert _peak_hz(at_8k, 8000) == pytest.approx(_peak_hz(at_16k), abs=4.0)
 
 
 def test_block_multiple_length_flushes_the_tail(tmp_path: Path) -> None:

@@ -9,9 +9,7 @@ import sys
 
 import numpy as np
 
-from sdt_core.data import DEFAULT_MODEL
 from sdt_core.formats.take_file import load_take
-from sdt_core.worker import handlers as worker
 from tests.conftest import REPO
 from tests.conftest import SPEECH as SPEECH_DIR
 
@@ -53,22 +51,3 @@ def test_usage_errors():
     replies, proc = _serve([], "--idle-exit", "soon")
     assert proc.returncode == 2
     assert "usage" in replies[0]["error"]
-
-
-def test_the_model_is_loaded_once_while_its_file_is_unchanged(tmp_path):
-    model = tmp_path / "model.safetensors"
-    model.write_bytes(DEFAULT_MODEL.read_bytes())
-    loads = []
-
-    def load(path):
-        loads.append(path)
-        return object()
-
-    worker._MODELS.clear()
-    first = worker._cached_model(model, load)
-    assert worker._cached_model(model, load) is first
-    assert len(loads) == 1
-    os.utime(model, ns=(model.stat().st_atime_ns, model.stat().st_mtime_ns + 10**9))  # the file changed
-    assert worker._cached_model(model, load) is not first
-    assert len(loads) == 2
-    worker._MODELS.clear()
