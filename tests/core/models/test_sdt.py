@@ -21,7 +21,7 @@ class TestSDTModel(ModelContract):
         return SDTModel(CONFIG)
 
     def make_inputs(self, generator):
-        samples = frame_to_sample(FRAMES, CONFIG.audio)  # 2.13 s at 16 kHz
+        samples = frame_to_sample(FRAMES, CONFIG.audio.fps, CONFIG.audio.sample_rate)  # 2.13 s at 16 kHz
         return {"audio": 0.1 * torch.randn(2, samples, generator=generator), "index": torch.tensor([1, 4]),
                 "target": 0.5 + 0.1 * torch.randn(2, FRAMES, 2, 121, generator=generator)}  # a pose, a little motion
 
