@@ -8,7 +8,12 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import bpy
+
+if TYPE_CHECKING:
+    import numpy as np
 
 VERSION = bpy.app.version
 HAS_SLOTS = VERSION >= (4, 4, 0)
@@ -23,7 +28,7 @@ def new_action(name: str, target: bpy.types.Object) -> bpy.types.Action:
     return action
 
 
-def _channelbag(action: bpy.types.Action):
+def _channelbag(action: bpy.types.Action) -> bpy.types.ActionChannelbag:
     slot = action.slots[0]
     return action.layers[0].strips[0].channelbag(slot, ensure=True)
 
@@ -52,7 +57,7 @@ def assign_action(obj: bpy.types.Object, action: bpy.types.Action | None) -> Non
         obj.animation_data.action_slot = action.slots[0]
 
 
-def sequencer_strips(scene: bpy.types.Scene):
+def sequencer_strips(scene: bpy.types.Scene) -> bpy.types.bpy_prop_collection:
     editor = scene.sequence_editor or scene.sequence_editor_create()
     return editor.strips if hasattr(editor, "strips") else editor.sequences
 
@@ -79,7 +84,7 @@ def remove_action(action: bpy.types.Action) -> None:
     bpy.data.actions.remove(action, do_unlink=True)
 
 
-def corner_normals(mesh: bpy.types.Mesh):
+def corner_normals(mesh: bpy.types.Mesh) -> np.ndarray | None:
     """(loops, 3) numpy array of per-corner (face-varying) normals: 4.1 has ``Mesh.corner_normals``; before it
     ``calc_normals_split`` fills ``MeshLoop.normal``. None when the mesh has no loops."""
     import numpy as np

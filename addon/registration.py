@@ -28,7 +28,7 @@ def register() -> None:
     bpy.types.TOPBAR_MT_file_export.append(_export_menu)
 
 
-def _export_menu(self, _context) -> None:
+def _export_menu(self: bpy.types.Menu, _context: bpy.types.Context) -> None:
     self.layout.operator("sdt.export_usd", text="SDT character (.usd)")
 
 

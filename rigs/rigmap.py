@@ -40,8 +40,8 @@ MAPS_DIR: Final = Path(__file__).resolve().parent / "maps"
 MAX_BONE_NAME: Final = 63  # bytes: Blender truncates longer bone names (MAXBONENAME - 1)
 _KEYS: Final = frozenset({"format", "version", "name", "description", "notes", "bones", "controls", "axes",
                           "amounts"})
-_AXIS_KEYS: Final = tuple(f"{group}{suffix}" for group in AXIS_GROUPS for suffix in ("", *(f".{s}" for s in SIDES)))
-_AXIS_KEYS += tuple(role for role in ROLES if axis_group(role) and not role.startswith("eyelid_lower"))
+_AXIS_KEYS: Final = (*(f"{group}{suffix}" for group in AXIS_GROUPS for suffix in ("", *(f".{s}" for s in SIDES))),
+                     *(role for role in ROLES if axis_group(role) and not role.startswith("eyelid_lower")))
 _REQUIRED_KEYS: Final = ("format", "version", "name", "bones")
 
 # Detection weights per resolved role: the map names the bone exactly, the map matches once prefixes and case are
@@ -377,7 +377,7 @@ def detect_map(bone_names: Iterable[str], maps: Mapping[str, RigMap] | None = No
     names = list(bone_names)
     maps = builtin_maps() if maps is None else maps
     guessed = guess_roles(names)
-    candidates = []
+    candidates: list[tuple[float, float, str, RigMap | None, dict[str, str]]] = []
     for key, rigmap in maps.items():
         mapped, score = _resolve(rigmap, names)
         candidates.append((score, len(mapped) / len(rigmap.bones), key, rigmap, mapped))
@@ -386,8 +386,8 @@ def detect_map(bone_names: Iterable[str], maps: Mapping[str, RigMap] | None = No
     scores = tuple((c[2], round(c[0], 3)) for c in candidates)
     if candidates[0][0] == 0:  # nothing matched at all: report the (empty) heuristic rather than an arbitrary map
         candidates.sort(key=lambda c: c[2] != HEURISTIC)
-    score, _, key, rigmap, mapped = candidates[0]
-    if rigmap is None:
+    score, _, key, best, mapped = candidates[0]
+    if best is None:
         return _detection(key, None, mapped, set(mapped), score, scores)
     filled = _fill(mapped, guessed)
-    return _detection(key, rigmap, mapped, filled, score + PATTERN * len(filled), scores)
+    return _detection(key, best, mapped, filled, score + PATTERN * len(filled), scores)

@@ -1,15 +1,18 @@
 #!/usr/bin/env bash
-# The whole test suite, from nothing: virtual environment, dependencies, lint, the Python tests (slow ones
-# included), the Blender tests under Blender 3.4 (Debian's binary, installed with apt when missing and root) and
-# under the bpy 5.0 module, the add-on's interactive path in a Blender 3.4 window under Xvfb (scripts/ui_tests.sh;
-# xvfb likewise installed with apt), then the video-extraction tests in their own environment (MediaPipe's OpenCV
-# clashes with the headless one of the main environment).
+# The whole test suite, from nothing: virtual environment, dependencies, lint, the type check (mypy's error count
+# per package may only go down: tools/typecheck.py), the Python tests (slow ones included), the Blender tests under
+# Blender 3.4 (Debian's binary, installed with apt when missing and root) and under the bpy 5.0 module, the add-on's
+# interactive path in a Blender 3.4 window under Xvfb (scripts/ui_tests.sh; xvfb likewise installed with apt), then
+# the video-extraction tests in their own environment (MediaPipe's OpenCV clashes with the headless one of the main
+# environment).
 #   bash scripts/test.sh [PYTEST ARGS ...]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh" test
 cd "$ROOT"
 echo "[test] ruff"
 ruff check .
+echo "[test] mypy: error counts against tools/typecheck_baseline.json"
+python tools/typecheck.py
 echo "[test] pytest"
 python -m pytest "$@"
 echo "[test] blender tests"

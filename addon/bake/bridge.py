@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import bpy
 import numpy as np
@@ -27,6 +28,9 @@ ensure_importable()
 
 from sdt_core.lifting import LiftedTake, RigMeasurements  # noqa: E402
 
+if TYPE_CHECKING:
+    from rigs.rigmap import Detection
+
 log = logging.getLogger(__name__)
 
 HELPER_PREFIX = "SDT_tmp_"
@@ -37,7 +41,7 @@ IK_FK_SWITCH = ("upper_arm_parent.{side}", "IK_FK", 1.0)
 __all__ = ["HELPER_PREFIX", "BridgeError", "apply_lifted", "measure_rig", "resolve_rigmap", "unique_action_name"]
 
 
-def measure_rig(armature_obj: bpy.types.Object, rigmap) -> RigMeasurements:
+def measure_rig(armature_obj: bpy.types.Object, rigmap: Detection) -> RigMeasurements:
     """The rig's rest-pose measurements (armature space, from bone heads; ``rigmap`` is a rigmap Detection)."""
     roles = [f"{part}.{side}" for side in SIDES for part in ("upper_arm", "forearm", "hand")] + ["head"]
     bones = require(armature_obj, rigmap, roles)
@@ -87,7 +91,8 @@ class _State:
     constraints: list = field(default_factory=list)  # (pose bone name, constraint name)
     props: dict = field(default_factory=dict)  # (pose bone name, property) -> value before the bake
 
-def _new_empty(state: _State, name: str, parent: bpy.types.Object, collection) -> bpy.types.Object:
+def _new_empty(state: _State, name: str, parent: bpy.types.Object,
+               collection: bpy.types.Collection) -> bpy.types.Object:
     empty = bpy.data.objects.new(HELPER_PREFIX + name, None)
     empty.empty_display_size = 0.05
     state.empties.append(empty)
@@ -106,7 +111,8 @@ def _signed_angle(u: Vector, v: Vector, axis: Vector) -> float:
     a = u.angle(v, 0.0)
     return -a if u.cross(v).dot(axis) < 0 else a
 
-def _calibrate_pole(obj, constraint, forearm: str, lifted: LiftedTake, side: int, start_frame: int) -> float:
+def _calibrate_pole(obj: bpy.types.Object, constraint: bpy.types.Constraint, forearm: str, lifted: LiftedTake,
+                    side: int, start_frame: int) -> float:
     """Find the pole angle that puts the elbow where the lifted take has it (it depends on the bones' rolls)."""
     s, e, w = (np.asarray(getattr(lifted, k), float)[:, side] for k in ("shoulder", "elbow", "wrist"))
     axis = w - s
@@ -192,7 +198,7 @@ def _cleanup(obj: bpy.types.Object, state: _State) -> None:
             blender_compat.remove_action(action)
     state.actions.clear()
 
-def apply_lifted(armature_obj: bpy.types.Object, rigmap, lifted: LiftedTake, *, start_frame: int,
+def apply_lifted(armature_obj: bpy.types.Object, rigmap: Detection, lifted: LiftedTake, *, start_frame: int,
                  action_name: str) -> bpy.types.Action:
     """Bake ``lifted`` (already at the scene's fps) onto the armature as a new action starting at ``start_frame``.
 
@@ -204,10 +210,12 @@ def apply_lifted(armature_obj: bpy.types.Object, rigmap, lifted: LiftedTake, *, 
         raise BridgeError("apply_lifted needs an armature object")
     arm_roles = {f"{p}.{side}": None for side in SIDES for p in ("upper_arm", "forearm", "hand")}
     require(obj, rigmap, arm_roles)
+    controls: dict[str, str] = {}  # arm role -> the pose bone that gets keyed
     for role in arm_roles:
         name = control_name(rigmap, role)
         if name is None or name not in obj.pose.bones:
             raise BridgeError(f"armature {obj.name!r} lacks the control bone {name!r} for {role}")
+        controls[role] = name
     n = lifted.num_frames
     if n < 1:
         raise BridgeError("the lifted take has no frames")
@@ -226,7 +234,7 @@ def apply_lifted(armature_obj: bpy.types.Object, rigmap, lifted: LiftedTake, *, 
             state.props[(bone, prop)] = obj.pose.bones[bone][prop]
             obj.pose.bones[bone][prop] = value
         for s, side in enumerate(SIDES):
-            forearm = control_name(rigmap, f"forearm.{side}")
+            forearm = controls[f"forearm.{side}"]
             target = _new_empty(state, f"wrist.{side}", obj, collection)
             pole = _new_empty(state, f"pole.{side}", obj, collection)
             _key_empty(state, target, frames, np.asarray(lifted.wrist, float)[:, s])
@@ -238,11 +246,11 @@ def apply_lifted(armature_obj: bpy.types.Object, rigmap, lifted: LiftedTake, *, 
             con.pole_target = pole
             con.chain_count = 2
             con.use_tail = True
-            driven += [control_name(rigmap, f"upper_arm.{side}"), forearm]
+            driven += [controls[f"upper_arm.{side}"], forearm]
         # head, jaw, fingers: keyed directly into a temporary action that the bake reads through visual keying
         rotations = direct_rotations(obj, rigmap, lifted)
         for side in SIDES:  # the solver needs a bent start: with a straight rest elbow the pole stalls it
-            rotations[control_name(rigmap, f"forearm.{side}")] = x_rotations(np.full(n, PRE_BEND))
+            rotations[controls[f"forearm.{side}"]] = x_rotations(np.full(n, PRE_BEND))
         temp = blender_compat.new_action(HELPER_PREFIX + "direct", obj)
         state.actions.append(temp)
         for name, quats in rotations.items():
@@ -257,7 +265,7 @@ def apply_lifted(armature_obj: bpy.types.Object, rigmap, lifted: LiftedTake, *, 
         for o in view_layer.objects:
             o.select_set(o is obj)
         for s, side in enumerate(SIDES):
-            forearm = control_name(rigmap, f"forearm.{side}")
+            forearm = controls[f"forearm.{side}"]
             con = obj.pose.bones[forearm].constraints[HELPER_PREFIX + "ik"]
             _calibrate_pole(obj, con, forearm, lifted, s, start_frame)
         baked = bake_visual(obj, driven, start_frame, start_frame + n - 1)
@@ -286,7 +294,8 @@ def _cleanup_constraints_and_empties(obj: bpy.types.Object, state: _State) -> No
     _cleanup(obj, state)
     state.actions = actions
 
-def resolve_rigmap(armature_obj: bpy.types.Object, mode: str = "AUTO", builtin: str = "", path: str = ""):
+def resolve_rigmap(armature_obj: bpy.types.Object, mode: str = "AUTO", builtin: str = "",
+                   path: str = "") -> Detection:
     """The rig map of an armature as a ``rigs.rigmap.Detection``: detected, a built-in one by name, or a file."""
     from rigs.rigmap import builtin_maps, detect_map, load_map, match_map
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import TYPE_CHECKING
 
 import bpy
 import numpy as np
@@ -21,6 +22,9 @@ ensure_importable()
 from sdt_core.lifting import LiftedTake  # noqa: E402
 from sdt_core.lifting.posing import NECK_SHARE, ORDER, RestBone, pose_upper_body  # noqa: E402
 
+if TYPE_CHECKING:
+    from rigs.rigmap import Detection
+
 log = logging.getLogger(__name__)
 __all__ = ["NECK_SHARE", "amount", "direct_locations", "direct_rotations", "rest_chain", "x_rotations"]
 
@@ -28,7 +32,7 @@ FINGERS = ("thumb", "index", "middle", "ring", "pinky")
 JOINTS = ("01", "02", "03")
 
 
-def amount(rigmap, channel: str) -> float:
+def amount(rigmap: Detection, channel: str) -> float:
     """How far a fully driven channel moves this rig (rig map ``amounts``; defaults in ``rigs.roles.AMOUNTS``).
 
     The defaults suit the default character: a closure of 1 turns the upper lid 70° (its open lid edge sits 37°
@@ -45,13 +49,13 @@ def amount(rigmap, channel: str) -> float:
 def x_rotations(angles: np.ndarray) -> list[Quaternion]:
     return [Quaternion((1.0, 0.0, 0.0), float(a)) for a in angles]
 
-def _axis(rigmap, role: str) -> tuple[int, float]:
+def _axis(rigmap: Detection, role: str) -> tuple[int, float]:
     """The map's local axis (index, sign) for a role (rig-map ``axes``; local X without a map that sets one)."""
     if hasattr(rigmap, "axis"):
         return rigmap.axis(role)
     return (1, 1.0) if role.startswith("brow") else (0, 1.0)
 
-def _role_rotations(rigmap, role: str, angles: np.ndarray) -> list[Quaternion]:
+def _role_rotations(rigmap: Detection, role: str, angles: np.ndarray) -> list[Quaternion]:
     """Rotations by ``angles`` about the role's local axis from the rig map (default +X)."""
     index, sign = _axis(rigmap, role)
     axis = [0.0, 0.0, 0.0]
@@ -61,7 +65,7 @@ def _role_rotations(rigmap, role: str, angles: np.ndarray) -> list[Quaternion]:
 def _quats(values: np.ndarray) -> list[Quaternion]:
     return [Quaternion(tuple(q)) for q in np.asarray(values, float)]
 
-def rest_chain(obj: bpy.types.Object, rigmap) -> dict[str, RestBone]:
+def rest_chain(obj: bpy.types.Object, rigmap: Detection) -> dict[str, RestBone]:
     """The upper-body chain roles the rig has (posing.ORDER): rest heads, rest rotations and chain parents.
 
     Heads come from the mapped bones (the skeleton's geometry); rotations and parents from the controls that get
@@ -89,7 +93,7 @@ def rest_chain(obj: bpy.types.Object, rigmap) -> dict[str, RestBone]:
                               np.array(bones[control].matrix_local.to_quaternion(), float), parent_role)
     return rest
 
-def direct_rotations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict[str, list[Quaternion]]:
+def direct_rotations(obj: bpy.types.Object, rigmap: Detection, lifted: LiftedTake) -> dict[str, list[Quaternion]]:
     """Pose-bone name -> per-frame local rotation: trunk, neck, head, clavicles, jaw and finger joints.
 
     The trunk leans by the lifted torso turn, the head ends at the lifted head turn (the neck carrying NECK_SHARE
@@ -102,7 +106,9 @@ def direct_rotations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict[
         pose = pose_upper_body(rest, np.asarray(lifted.head_quaternion, float), lifted.torso_quaternion,
                                np.asarray(lifted.shoulder, float))
         for role, local in pose.local.items():
-            out[control_name(rigmap, role)] = _quats(local)
+            control = control_name(rigmap, role)
+            if control is not None:  # always: rest_chain keeps only the roles that have a control
+                out[control] = _quats(local)
         log.debug("upper-arm heads off the lifted shoulders: max %.4f", float(pose.shoulder_residual.max()))
     jaw = control_name(rigmap, "jaw")
     if jaw and jaw in obj.pose.bones:
@@ -124,7 +130,7 @@ def direct_rotations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict[
                                             * np.asarray(lifted.eyelids, float)[:, s])
     return out
 
-def direct_locations(obj: bpy.types.Object, rigmap, lifted: LiftedTake) -> dict[str, np.ndarray]:
+def direct_locations(obj: bpy.types.Object, rigmap: Detection, lifted: LiftedTake) -> dict[str, np.ndarray]:
     """Pose-bone name -> ``(F, 3)`` local location: the brows slide along their local axis (Y) as they raise."""
     out: dict[str, np.ndarray] = {}
     if lifted.brows is None:

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
 import bpy
 
 from ..errors import AddonError
+
+if TYPE_CHECKING:
+    from rigs.rigmap import Detection
 
 SIDES = ("R", "L")  # LiftedTake side index 0 = right, 1 = left
 
@@ -14,14 +18,14 @@ SIDES = ("R", "L")  # LiftedTake side index 0 = right, 1 = left
 class BridgeError(AddonError):
     """The rig cannot take the lifted tracks (a missing bone, a bad frame range); meant for the user."""
 
-def bone_name(rigmap, role: str) -> str | None:
+def bone_name(rigmap: Detection, role: str) -> str | None:
     return rigmap.mapped.get(role)
 
-def control_name(rigmap, role: str) -> str | None:
+def control_name(rigmap: Detection, role: str) -> str | None:
     """The bone to pose for a role: the map's control (generated Rigify) or the mapped bone."""
     return rigmap.control(role) if hasattr(rigmap, "control") else rigmap.mapped.get(role)
 
-def require(obj: bpy.types.Object, rigmap, roles: Iterable[str]) -> dict[str, str]:
+def require(obj: bpy.types.Object, rigmap: Detection, roles: Iterable[str]) -> dict[str, str]:
     bones = {}
     missing = []
     for role in roles:

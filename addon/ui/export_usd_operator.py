@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import bpy
 from bpy_extras.io_utils import ExportHelper
 
@@ -10,7 +12,7 @@ from ..usd import export
 from .preferences import get_preferences
 
 
-def _writer_items(_self, _context):
+def _writer_items(_self: Any, _context: Any) -> list[tuple[str, str, str]]:
     items = [("SDT", "SDT writer", "UsdSkel written with usd-core: skinned meshes, skeleton, animation and the "
                                    "speech audio; works in every supported Blender")]
     if export.blender_exporter_available():
@@ -19,7 +21,7 @@ def _writer_items(_self, _context):
     return _ITEMS
 
 
-_ITEMS: list = []
+_ITEMS: list[tuple[str, str, str]] = []
 
 
 class SDT_OT_export_usd(bpy.types.Operator, ExportHelper):
@@ -46,7 +48,7 @@ class SDT_OT_export_usd(bpy.types.Operator, ExportHelper):
         name="Copy audio", default=False,
         description="Copy the sound file beside the USD file and reference the copy, so they travel together")
 
-    def _armature(self, context: bpy.types.Context):
+    def _armature(self, context: bpy.types.Context) -> bpy.types.Object | None:
         if self.armature:
             return bpy.data.objects.get(self.armature)
         settings = getattr(context.scene, "sdt", None)

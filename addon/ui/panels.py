@@ -2,16 +2,24 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import bpy
 
 from .. import blender_compat
 from ..bake import bridge
 from .properties import get_scene_settings
 
-_DETECTIONS: dict = {}  # (armature, bone count, mode, map, file) -> Detection or error text, so drawing stays cheap
+if TYPE_CHECKING:
+    from rigs.rigmap import Detection
+
+    from .properties import SDT_SceneSettings
+
+# (armature, bone count, mode, map, file) -> Detection or error text, so drawing stays cheap
+_DETECTIONS: dict[tuple[str, int, str, str, str], Detection | str] = {}
 
 
-def _detection(obj: bpy.types.Object, settings):
+def _detection(obj: bpy.types.Object, settings: SDT_SceneSettings) -> Detection | str:
     key = (obj.name, len(obj.data.bones), settings.rigmap_mode, settings.rigmap_builtin, settings.rigmap_file)
     if key not in _DETECTIONS:
         try:

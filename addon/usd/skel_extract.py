@@ -8,8 +8,9 @@ parent-relative rest matrices, and each frame's local transforms come from the *
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import Any
 
 import bpy
 import numpy as np
@@ -45,7 +46,7 @@ def joint_order(arm: bpy.types.Armature) -> list[bpy.types.Bone]:
     return order
 
 
-def _matrices(values) -> np.ndarray:
+def _matrices(values: Iterable[Any]) -> np.ndarray:
     return np.array([[list(row) for row in m] for m in values], dtype=np.float64)
 
 
@@ -91,8 +92,8 @@ def _mesh_weights(obj: bpy.types.Object, mesh: bpy.types.Mesh, joint_index: dict
     group_joint = {g.index: joint_index.get(g.name) for g in obj.vertex_groups}
     rows: list[list[tuple[float, int]]] = []
     for vertex in mesh.vertices:
-        pairs = [(g.weight, group_joint[g.group]) for g in vertex.groups
-                 if g.weight > 0.0 and group_joint.get(g.group) is not None]
+        pairs = [(g.weight, joint) for g in vertex.groups
+                 if g.weight > 0.0 and (joint := group_joint.get(g.group)) is not None]
         pairs.sort(reverse=True)
         rows.append(pairs[:MAX_INFLUENCES])
     k = max([len(r) for r in rows] + [1])
@@ -131,7 +132,7 @@ def _mesh(obj: bpy.types.Object, armature_obj: bpy.types.Object, joint_index: di
     if normals is not None:
         normal_matrix = np.linalg.inv(to_armature[:3, :3]).T
         normals = normals @ normal_matrix.T
-        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+        normals = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
     rigid = joint_index.get(obj.parent_bone) if obj.parent_type == "BONE" else None
     has_modifier = any(m.type == "ARMATURE" and m.object is armature_obj for m in obj.modifiers)
     if has_modifier:

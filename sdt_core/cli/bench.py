@@ -74,19 +74,20 @@ def conv_throughput(repeats: int = 5) -> float:
     return best
 
 
-def generator_flops(model: SDTModel, mel: torch.Tensor, frames: int, template: torch.Tensor) -> float:
+def generator_flops(model: SDTModel, mel: torch.Tensor, frames: int, template: torch.Tensor | None) -> float:
     """Multiply-adds × 2 of every convolution in one generator call, counted with forward hooks."""
     total = 0
 
-    def hook(module: nn.Module, _inputs: tuple, output: torch.Tensor) -> None:
+    def hook(module: nn.Conv1d | nn.Conv2d, _inputs: tuple, output: torch.Tensor) -> None:
         nonlocal total
         kernel = int(np.prod(module.kernel_size))
         total += 2 * output.numel() * (module.in_channels // module.groups) * kernel
 
-    convs = [m for m in model.generator.modules() if isinstance(m, nn.Conv1d | nn.Conv2d)]
+    generator = model.require_generator()
+    convs = [m for m in generator.modules() if isinstance(m, nn.Conv1d | nn.Conv2d)]
     handles = [m.register_forward_hook(hook) for m in convs]
     with torch.no_grad():
-        model.generator.forward_raw(mel, frames, template)
+        generator.forward_raw(mel, frames, template)
     for h in handles:
         h.remove()
     return float(total)
@@ -176,13 +177,14 @@ def run_benchmark(model_path: str | None = None, seconds: float = 60.0, long_min
         rates = model.config.audio
         wave = torch.from_numpy(load_audio(speech)[: frame_to_sample(frames, rates.fps, rates.sample_rate)].copy())
         template = model.template_table()[:1] if model.templates is not None else None
+        generator = model.require_generator()
         with torch.no_grad():
             mel = model.mel(wave)
-            model.generator.forward_raw(mel, frames, template)
+            generator.forward_raw(mel, frames, template)
             times = []
             for _ in range(5):
                 t = time.perf_counter()
-                model.generator.forward_raw(mel, frames, template)
+                generator.forward_raw(mel, frames, template)
                 times.append(time.perf_counter() - t)
         gen_s = min(times)
         flops = generator_flops(model, mel, frames, template)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 import torch
@@ -68,7 +68,7 @@ class ClipDataset(Dataset):
     def __len__(self) -> int:
         return len(self.records)
 
-    def __getitem__(self, index: int) -> dict[str, object]:
+    def __getitem__(self, index: int) -> dict[str, Any]:
         clip = load_clip(self.records[index])
         points = from_openpose137(np.swapaxes(clip.pose, 1, 2))  # (64, 121, 2) neck-relative px
         poses = points_to_coords(self.stats.normalise(points))  # (64, 2, 121)

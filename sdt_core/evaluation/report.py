@@ -13,6 +13,7 @@ import io
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -24,6 +25,9 @@ from ..keypoints import SpeakerStats, coords_to_points, points_to_coords
 from ..models.registry import generator_kwargs
 from ..models.sdt import SDTModel
 from .metrics import frechet_template_distance, l2_distance, lip_sync_error
+
+if TYPE_CHECKING:
+    from ..dataset.torch_data import ClipDataset
 
 CLIP_FRAMES = 64
 
@@ -45,13 +49,13 @@ class EvalRow:
 class JoinedClips:
     """Several clip datasets with the same statistics, read as one (e.g. every split of held-out speakers)."""
 
-    def __init__(self, parts: list, stats: SpeakerStats) -> None:
+    def __init__(self, parts: list[ClipDataset], stats: SpeakerStats) -> None:
         self.parts, self.stats = parts, stats
 
     def __len__(self) -> int:
         return sum(map(len, self.parts))
 
-    def __getitem__(self, index: int):
+    def __getitem__(self, index: int) -> dict[str, Any]:
         for part in self.parts:
             if index < len(part):
                 return part[index]
@@ -82,8 +86,8 @@ def _to_dataset_space(model: SDTModel, pred: torch.Tensor, stats: SpeakerStats) 
 
 
 @torch.no_grad()
-def evaluate_model(model: SDTModel, dev, vae: SDTModel, *, seed: int = 0, batch_size: int = 32,
-                   name: str = "") -> EvalRow:
+def evaluate_model(model: SDTModel, dev: ClipDataset | JoinedClips, vae: SDTModel, *, seed: int = 0,
+                   batch_size: int = 32, name: str = "") -> EvalRow:
     """One row of the table for ``model`` on the dev split ``dev`` (a ``ClipDataset``)."""
     if model.generator is None:
         raise CheckpointError(f"{name or model.config.name}: a pose VAE cannot be evaluated as a generator")

@@ -13,14 +13,14 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import torch
 
 from ..audio.mel import mel_filterbank
 from ..errors import CheckpointError
 from ..keypoints import SpeakerStats
-from ..models.config import GeneratorConfig, ModelConfig, VAEConfig
+from ..models.config import GeneratorConfig, ModelConfig, TemplateKind, VAEConfig
 from ..models.sdt import SDTModel
 
 # (reference key pattern, our key); the suffix after the block name (conv.weight, norm.running_mean, ...) is kept.
@@ -96,7 +96,7 @@ def _generator_config(state: dict[str, torch.Tensor], source: Path) -> Generator
         raise CheckpointError(f"{source} has no generator weights ({exc.args[0]} missing): is it a Voice2Pose "
                               "checkpoint?") from exc
     channels = e0.shape[0]
-    norm = "bn" if "netG.unet.e0.norm.running_mean" in state else "in"
+    norm: Literal["in", "bn"] = "bn" if "netG.unet.e0.norm.running_mean" in state else "in"
     return GeneratorConfig(template_dim=e0.shape[1] - channels, channels=channels, num_points=out.shape[0] // 2,
                            norm=norm)
 
@@ -129,7 +129,7 @@ def load_reference(generator_ckpt: str | Path, vae_ckpt: str | Path | None = Non
     weights = _rename(gen_state, _GENERATOR_KEYS, generator_ckpt)
     has_encoder = "pose_encoder.blocks.0.conv.weight" in gen_state
     vae_cfg = _vae_config(gen_state, "pose_encoder.blocks") if has_encoder else None
-    kind = "bp" if "templates.table" in weights else "none"
+    kind: TemplateKind = "bp" if "templates.table" in weights else "none"
     vae_decoder = False
 
     if vae_ckpt is not None:

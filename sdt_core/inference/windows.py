@@ -36,7 +36,7 @@ def _run_window(model: SDTModel, wave: np.ndarray, frames: int, template: torch.
     ``noise``: a stochastic family's sampling arguments (``models.registry.generator_kwargs``)."""
     def infer(samples: np.ndarray, padded: int) -> np.ndarray:
         mel = model.mel(torch.from_numpy(samples))  # (1, 80, T_mel)
-        return model.generator.forward_raw(mel, padded, template, **(noise or {}))[0].T.numpy()  # (T, 2K)
+        return model.require_generator().forward_raw(mel, padded, template, **(noise or {}))[0].T.numpy()  # (T, 2K)
 
     return run_padded(infer, wave, frames, model.config.audio.fps, model.config.audio.sample_rate)
 

@@ -153,8 +153,9 @@ def _solve_perspective_cv2(image: np.ndarray, model: np.ndarray, start: np.ndarr
         camera = np.array([[focal, 0.0, centre[0]], [0.0, focal, centre[1]], [0.0, 0.0, 1.0]])
         rvec, _ = cv2.Rodrigues(start[f])
         tvec = np.array([[0.0], [0.0], [CAMERA_DISTANCE]])
-        ok, rvec, _tvec = cv2.solvePnP(m, pts, camera, None, rvec, tvec, useExtrinsicGuess=True,
-                                       flags=cv2.SOLVEPNP_ITERATIVE)
+        # OpenCV's stubs leave out that distCoeffs may be None (no distortion), which cv2 accepts.
+        ok, rvec, _tvec = cv2.solvePnP(m, pts, camera, None, rvec, tvec,  # type: ignore[call-overload]
+                                       useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
         if ok and np.all(np.isfinite(rvec)):
             out[f] = cv2.Rodrigues(rvec)[0]
     return out

@@ -14,11 +14,10 @@ Rig space: Z up, the character faces −Y, its left is +X; side index 0 = right,
 
 from __future__ import annotations
 
-import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Final
+from typing import Any, BinaryIO, Final
 
 import numpy as np
 
@@ -125,7 +124,7 @@ class LiftedTake:
             raise KeypointError(f"not a lifted take (format {d.get('format')!r}, expected {FORMAT!r})")
         if int(d.get("version", -1)) != VERSION:
             raise KeypointError(f"lifted take version {d.get('version')} is not {VERSION}")
-        arrays = {}
+        arrays: dict[str, Any] = {}  # keyword arguments of the dataclass
         for name in ARRAYS:
             value = d.get(name)
             if value is None and name not in OPTIONAL:
@@ -141,7 +140,7 @@ class LiftedTake:
         arrays = {name: np.asarray(getattr(self, name)) for name in ARRAYS if getattr(self, name) is not None}
         arrays["meta"] = np.asarray(json.dumps(self._meta()))
 
-        def write(f: io.BufferedIOBase) -> None:
+        def write(f: BinaryIO) -> None:
             np.savez_compressed(f, **arrays)
 
         return atomic_write(path, write)

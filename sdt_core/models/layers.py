@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Literal
 
 import torch
@@ -66,7 +67,7 @@ class ConvNormAct(nn.Module):
         kernel = kernel if kernel is not None else (4 if downsample else 3)
         stride = stride if stride is not None else (2 if downsample else 1)
         padding = padding if padding is not None else 1
-        conv_cls = nn.Conv1d if dims == 1 else nn.Conv2d
+        conv_cls: Callable[..., nn.Module] = nn.Conv1d if dims == 1 else nn.Conv2d  # a pair kernel: dims=2
         self.conv = conv_cls(in_ch, out_ch, kernel, stride, padding, bias=False)
         self.norm = _norm(norm, out_ch, dims)
         self.act = nn.LeakyReLU(leaky_slope, inplace=True) if leaky_slope is not None else nn.ReLU(inplace=True)

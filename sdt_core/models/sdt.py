@@ -7,7 +7,7 @@ import torch
 from torch import nn
 
 from ..audio.mel import MelSpectrogram
-from ..errors import TemplateError
+from ..errors import CheckpointError, TemplateError
 from ..keypoints import SpeakerStats, coords_to_points
 from .config import ModelConfig
 from .generator import Generator
@@ -47,6 +47,19 @@ class SDTModel(nn.Module):
     @property
     def num_templates(self) -> int:
         return self.templates.num_templates if self.templates is not None else 0
+
+    def require_generator(self) -> Generator:
+        """The generator, for callers that make keypoints from audio (a pose VAE saved on its own has none)."""
+        if self.generator is None:
+            raise CheckpointError(f"model {self.config.name!r} is a pose VAE without a generator: it cannot make "
+                                  "keypoints from audio")
+        return self.generator
+
+    def require_templates(self) -> TemplateBank:
+        """The template table, for callers that train or read it (a model without templates has none)."""
+        if self.templates is None:
+            raise TemplateError(f"model {self.config.name!r} has no template table")
+        return self.templates
 
     def template_table(self) -> torch.Tensor:
         if self.templates is None:

@@ -22,17 +22,21 @@ FACE_COLOUR = (100, 100, 100)
 FINGER_COLOURS = tuple((255, int(255 / 8 * (i + 3)), 0) for i in range(5))
 
 
-def _lines(frame: np.ndarray) -> list[tuple[tuple[int, int], ...]]:
+Point = tuple[int, int]
+Segment = tuple[Point, Point, tuple[int, int, int], int]  # p0, p1, BGR colour, thickness
+
+
+def _lines(frame: np.ndarray) -> list[Segment]:
     """Line segments of one frame ``(121, 2)`` canvas pixels -> [(p0, p1, colour, thickness)]."""
-    pts = np.round(frame).astype(int)
-    out = []
+    pts = [(int(x), int(y)) for x, y in np.round(frame).astype(int)]
+    out: list[Segment] = []
     for a, b in kp.BODY_LIMBS:
-        out.append((tuple(pts[a]), tuple(pts[b]), BODY_COLOUR, 4))
+        out.append((pts[a], pts[b], BODY_COLOUR, 4))
     for a, b in kp.FACE_LIMBS:
-        out.append((tuple(pts[a]), tuple(pts[b]), FACE_COLOUR, 2))
+        out.append((pts[a], pts[b], FACE_COLOUR, 2))
     for limbs in (kp.LEFT_HAND_LIMBS, kp.RIGHT_HAND_LIMBS):
         for i, (a, b) in enumerate(limbs):
-            out.append((tuple(pts[a]), tuple(pts[b]), FINGER_COLOURS[i // 4], 3))
+            out.append((pts[a], pts[b], FINGER_COLOURS[i // 4], 3))
     return out
 
 

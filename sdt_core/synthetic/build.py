@@ -347,7 +347,7 @@ def _write_video(out: Path, video: RenderedVideo, fixtures_root: Path) -> VideoR
     labels = tuple(s.label() for s in video.segments)
     utter = [{"file": src, "speaker_id": u.speaker_id, "start_sample": int(a), "num_samples": int(b)}
              for src, u, (a, b) in zip(sources, plan.utterances, video.spans, strict=True)]
-    arrays = {
+    arrays: dict[str, np.ndarray] = {
         "pose": np.ascontiguousarray(video.pose, np.float32),
         "fps": np.array(FPS, np.int64),
         "style": np.array(json.dumps(list(labels))),

@@ -21,7 +21,7 @@ feet, which are placed below the frame (the 137 -> 121 conversion drops them).
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Final
@@ -332,7 +332,8 @@ def nod_kernel(u: np.ndarray) -> np.ndarray:
     return np.exp(-0.5 * ((u - NOD_DELAY_S) / NOD_SIGMA_S) ** 2)
 
 
-def _accumulate(times: np.ndarray, weights: np.ndarray, kernel, n: int, fps: int, span_s: float) -> np.ndarray:
+def _accumulate(times: np.ndarray, weights: np.ndarray, kernel: Callable[[np.ndarray], np.ndarray], n: int, fps: int,
+                span_s: float) -> np.ndarray:
     """``(n, D)``: sum over events k of ``weights[k] (D,)`` · ``kernel(t_f - times[k])`` at frame centres ``t_f``."""
     out = np.zeros((n, weights.shape[1]))
     if len(times) == 0 or n == 0:

@@ -16,6 +16,7 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -33,6 +34,9 @@ from .baseline_modules import baseline_training_module, build_baseline, pose_dro
 from .config import BASELINES, TrainConfig, config_from_dict
 from .modules import CLIP_FRAMES, build_model, training_module
 from .sampler import GlobalBatchSampler, epoch_seed
+
+if TYPE_CHECKING:
+    from ..dataset.torch_data import ClipDataset
 
 log = logging.getLogger(__name__)
 STATE_VERSION = 1
@@ -65,7 +69,7 @@ def setup_runtime() -> Runtime:
     return Runtime(rank, world, device)
 
 
-def _datasets(cfg: TrainConfig):
+def _datasets(cfg: TrainConfig) -> tuple[ClipDataset, ClipDataset]:
     from ..dataset.torch_data import ClipDataset
 
     hierarchical = cfg.variant != "s2g"  # Speech2Gesture learns global poses, as the reference trains it
@@ -89,7 +93,8 @@ def _vae_table(cfg: TrainConfig, num_templates: int) -> torch.Tensor | None:
     return vae.template_table()
 
 
-def _optimiser(model: SDTModel, cfg: TrainConfig):
+def _optimiser(model: SDTModel,
+               cfg: TrainConfig) -> tuple[torch.optim.Adam, torch.optim.lr_scheduler.MultiStepLR]:
     table = [model.templates.table] if model.templates is not None and model.templates.table.requires_grad else []
     others = [p for p in model.parameters() if p.requires_grad and all(p is not t for t in table)]
     groups = [{"params": others, "lr": cfg.optim.lr}]
@@ -104,7 +109,8 @@ def _state_path(run: Path, epoch: int, batch: int) -> Path:
     return run / "checkpoints" / f"epoch{epoch:03d}-batch{batch:05d}"
 
 
-def save_state(run: Path, model: SDTModel, opt, sched, cfg: TrainConfig, epoch: int, batch: int, step: int) -> Path:
+def save_state(run: Path, model: SDTModel, opt: torch.optim.Optimizer, sched: torch.optim.lr_scheduler.LRScheduler,
+               cfg: TrainConfig, epoch: int, batch: int, step: int) -> Path:
     """Model file (our format) + optimiser/schedule state; ``last.json`` names the newest pair."""
     base = _state_path(run, epoch, batch)
     save_model(model, base.with_suffix(".safetensors"))
@@ -117,7 +123,7 @@ def save_state(run: Path, model: SDTModel, opt, sched, cfg: TrainConfig, epoch: 
     return base
 
 
-def load_state(run: Path):
+def load_state(run: Path) -> tuple[SDTModel, dict[str, Any]]:
     """The newest checkpoint of a run: (model, state dict), read without executing code from the files."""
     try:
         last = json.loads((run / "checkpoints" / "last.json").read_text())
@@ -133,7 +139,8 @@ def load_state(run: Path):
 
 
 @torch.no_grad()
-def validate(model: SDTModel, dev, cfg: TrainConfig, device: torch.device, seed: int) -> dict[str, float]:
+def validate(model: SDTModel, dev: ClipDataset, cfg: TrainConfig, device: torch.device,
+             seed: int) -> dict[str, float]:
     """Dev split: L1 (normalised), L2 and E_lip (final pixels); templates drawn at random from the table."""
     if model.generator is None or len(dev) == 0:
         return {}
@@ -159,7 +166,7 @@ def validate(model: SDTModel, dev, cfg: TrainConfig, device: torch.device, seed:
 
 
 @torch.no_grad()
-def refresh_code_table(model: SDTModel, train_set, batch_size: int, device: torch.device) -> None:
+def refresh_code_table(model: SDTModel, train_set: ClipDataset, batch_size: int, device: torch.device) -> None:
     """Re-encode every training clip with the final encoder (eval mode) into the VAE's code table.
 
     The reference keeps, for each clip, the train-mode μ of the last step that saw it, so rows come from different
@@ -168,13 +175,14 @@ def refresh_code_table(model: SDTModel, train_set, batch_size: int, device: torc
     """
     model.eval()
     loader = DataLoader(train_set, batch_size=batch_size, shuffle=False)
+    table = model.require_templates().table
     for batch in loader:
         mu, _ = model.vae_encode(batch["poses"].to(device))
-        model.templates.table[batch["clip_index"].to(device)] = mu
+        table[batch["clip_index"].to(device)] = mu
     model.train()
 
 
-def _log_line(run: Path, record: dict) -> None:
+def _log_line(run: Path, record: dict[str, Any]) -> None:
     with (run / "metrics.jsonl").open("a") as f:
         f.write(json.dumps(record) + "\n")
 
@@ -183,25 +191,30 @@ def _log_line(run: Path, record: dict) -> None:
 RESUMABLE_KEYS = ("epochs", "max_steps", "log_every", "validate_every", "checkpoint_every")
 
 
-def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dict | None = None,
+def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dict[str, Any] | None = None,
           progress: bool = True) -> Path:
     """Train ``cfg`` (or continue the run in ``resume``, with ``overrides`` of :data:`RESUMABLE_KEYS`);
     returns the path of the final model file."""
     rt = setup_runtime()
-    run = Path(resume) if resume else Path(cfg.out_dir)
+    model: SDTModel | None = None
+    state: dict[str, Any] | None = None
     if resume:
+        run = Path(resume)
         model, state = load_state(run)
         saved = json.loads(state["config"])
         bad = sorted(set(overrides or {}) - set(RESUMABLE_KEYS))
         if bad:
             raise ConfigError(f"a resumed run can only change {', '.join(RESUMABLE_KEYS)}; not {bad}")
         cfg = config_from_dict({**saved, **(overrides or {})})
+    elif cfg is None:
+        raise ConfigError("train() needs a config or a run to resume")
+    else:
+        run = Path(cfg.out_dir)
     train_set, dev_set = _datasets(cfg)
     torch.manual_seed(cfg.seed)
-    if not resume:
+    if model is None:  # a fresh run
         model = build_baseline(cfg, train_set.stats) if cfg.variant in BASELINES else \
             build_model(cfg, len(train_set), train_set.stats, _vae_table(cfg, len(train_set)))
-        state = None
         if rt.is_main:
             run.mkdir(parents=True, exist_ok=True)
             atomic_write(run / "config.json", lambda f: f.write(json.dumps(cfg.to_dict(), indent=2).encode()))

@@ -8,8 +8,9 @@ import torch
 import torch.distributed as dist
 from torch import nn
 
+from ..errors import ConfigError
 from ..keypoints import SpeakerStats
-from ..models.config import GeneratorConfig, ModelConfig, VAEConfig
+from ..models.config import GeneratorConfig, ModelConfig, TemplateKind, VAEConfig
 from ..models.sdt import SDTModel
 from ..models.template_bank import batch_kl
 from ..models.vae import PoseVAE
@@ -41,19 +42,20 @@ def build_model(cfg: TrainConfig, num_templates: int, stats: SpeakerStats,
                              speaker=speaker, notes=f"pose VAE trained with variant {cfg.variant}")
         return SDTModel(config)
     dim = 0 if cfg.variant == "none" else cfg.template_dim
-    kind = {"none": "none", "bp": "bp", "bp-frame": "bp", "sdt-vae": "vae"}[cfg.variant]
+    kinds: dict[str, TemplateKind] = {"none": "none", "bp": "bp", "bp-frame": "bp", "sdt-vae": "vae"}
+    kind = kinds[cfg.variant]
     config = ModelConfig(name=cfg.run_name, template_kind=kind, num_templates=num_templates if dim else 0,
                          template_frames=cfg.template_frames if cfg.variant == "bp-frame" else 0,
                          generator=GeneratorConfig(template_dim=dim, channels=cfg.channels), speaker=speaker,
                          notes=f"trained with variant {cfg.variant}")
     model = SDTModel(config)
     if cfg.variant == "sdt-vae":
-        if vae_table is None or vae_table.shape != model.templates.table.shape:
+        table = model.require_templates().table
+        if vae_table is None or vae_table.shape != table.shape:
             got = None if vae_table is None else tuple(vae_table.shape)
-            raise ValueError(f"sdt-vae needs the VAE's code table of shape {tuple(model.templates.table.shape)}, "
-                             f"got {got}")
+            raise ValueError(f"sdt-vae needs the VAE's code table of shape {tuple(table.shape)}, got {got}")
         with torch.no_grad():
-            model.templates.table.copy_(vae_table)
+            table.copy_(vae_table)
     return model
 
 
@@ -75,11 +77,12 @@ class GeneratorTraining(nn.Module):
 
     def forward(self, audio: torch.Tensor, poses: torch.Tensor, clip_index: torch.Tensor) -> Losses:
         mel = self.model.mel(audio)  # (B, 80, 427)
-        template = self.model.templates(clip_index) if self.model.templates is not None else None
-        pred = self.model.generator(mel, template, num_frames=CLIP_FRAMES)  # (B, 64, 2, 121)
+        bank = self.model.templates
+        template = bank(clip_index) if bank is not None else None  # (B, C)
+        pred = self.model.require_generator()(mel, template, num_frames=CLIP_FRAMES)  # (B, 64, 2, 121)
         l1 = (pred - poses).abs().mean()
         kl = l1.new_zeros(())
-        if self.cfg.variant in ("bp", "bp-frame"):
+        if template is not None and self.cfg.variant in ("bp", "bp-frame"):
             kl = batch_kl(_gather(template))  # over the global batch, so 1 and N processes agree
         return Losses(self.cfg.loss.l1 * l1 + self.cfg.loss.template_kl * kl, l1, kl)
 
@@ -90,6 +93,8 @@ class VAETraining(nn.Module):
     def __init__(self, model: SDTModel, cfg: TrainConfig) -> None:
         super().__init__()
         self.model, self.cfg = model, cfg
+        if model.config.vae is None or model.pose_encoder is None or model.pose_decoder is None:
+            raise ConfigError(f"model {model.config.name!r} is not a whole pose VAE (encoder and decoder)")
         self.vae = PoseVAE(model.config.vae)
         self.vae.encoder, self.vae.decoder = model.pose_encoder, model.pose_decoder
 
@@ -103,7 +108,7 @@ class VAETraining(nn.Module):
         l1 = (recon - poses).abs().mean()
         kl = posterior.kl()
         with torch.no_grad():  # the reference's clip_code_mu buffer: the templates of template-VAE
-            self.model.templates.table[_gather(clip_index)] = _gather(posterior.mean.detach())
+            self.model.require_templates().table[_gather(clip_index)] = _gather(posterior.mean.detach())
         return Losses(self.cfg.loss.l1 * l1 + self.cfg.loss.vae_kl * kl, l1, kl)
 
 

@@ -256,7 +256,7 @@ class SkelScene:
         """Read a scene written by :meth:`save`; a file of another format or version is refused by name."""
         try:
             with np.load(path, allow_pickle=False) as z:
-                data = {key: z[key] for key in z.files}
+                data: dict[str, Any] = {key: z[key] for key in z.files}
             header = json.loads(str(data.pop("header")))
         except (OSError, ValueError, KeyError, EOFError) as exc:
             raise SdtError(f"cannot read skeleton scene file {path}: {exc}") from exc
@@ -266,9 +266,7 @@ class SkelScene:
         if header.get("version") != SCENE_VERSION:
             raise SdtError(f"{path}: skeleton scene version {header.get('version')!r} is not {SCENE_VERSION}")
         try:
-            meshes = [SkelMesh(name=entry["name"],
-                               **{key: data[f"mesh{i}_{key}"] for key in _MESH_ARRAYS},
-                               **{key: data[f"mesh{i}_{key}"] if entry[key] else None for key in _MESH_OPTIONAL})
+            meshes = [SkelMesh(name=entry["name"], **_saved_mesh_arrays(data, i, entry))
                       for i, entry in enumerate(header["meshes"])]
             return cls(name=header["name"], fps=header["fps"], start_frame=header["start_frame"],
                        end_frame=header["end_frame"], meters_per_unit=header["meters_per_unit"],
@@ -277,6 +275,12 @@ class SkelScene:
                        **{key: data[key] for key in _SCENE_ARRAYS})
         except KeyError as exc:
             raise SdtError(f"skeleton scene file {path} lacks {exc}") from exc
+
+
+def _saved_mesh_arrays(data: dict[str, Any], i: int, entry: dict[str, Any]) -> dict[str, Any]:
+    """The arrays of mesh ``i`` in a saved scene, by field name; an optional one is None where the header says so."""
+    arrays = {key: data[f"mesh{i}_{key}"] for key in _MESH_ARRAYS}
+    return arrays | {key: data[f"mesh{i}_{key}"] if entry[key] else None for key in _MESH_OPTIONAL}
 
 
 def _check_shape(value: np.ndarray, shape: tuple[int | None, ...], what: str) -> None:

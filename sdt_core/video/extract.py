@@ -30,7 +30,7 @@ import time
 from collections.abc import Generator, Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, BinaryIO, Final, Protocol
+from typing import TYPE_CHECKING, Any, BinaryIO, Final, Protocol
 
 import numpy as np
 
@@ -234,7 +234,7 @@ def _video_track_audio(video: Path) -> Generator[np.ndarray, None, None]:
     return _decode_track(av, container, video)
 
 
-def _decode_track(av: object, container: object, video: Path) -> Generator[np.ndarray, None, None]:
+def _decode_track(av: Any, container: Any, video: Path) -> Generator[np.ndarray, None, None]:
     with container:
         if not container.streams.audio:
             raise DataError(f"{video}: the video has no audio track; pass the speech as --audio FILE (wav, flac or "
@@ -329,7 +329,7 @@ def extract_raw_video(video_path: str | Path, raw_dir: str | Path, video_id: str
         reader = _VideoReader(video_path)
         try:
             own = estimator is None
-            if own:
+            if estimator is None:
                 from .holistic import HolisticEstimator
 
                 estimator = HolisticEstimator(model_complexity=model_complexity,

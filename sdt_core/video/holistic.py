@@ -9,8 +9,9 @@ inside the mediapipe wheel (Apache License 2.0, like the library).
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from types import ModuleType
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 
@@ -50,7 +51,7 @@ def mediapipe_available() -> bool:
     return True
 
 
-def _array(landmark_list: object | None, columns: str) -> np.ndarray | None:
+def _array(landmark_list: Any, columns: Sequence[str]) -> np.ndarray | None:
     if landmark_list is None:
         return None
     return np.array([[getattr(lm, c) for c in columns] for lm in landmark_list.landmark], dtype=np.float64)
