@@ -276,7 +276,7 @@ class ErrorTest(AddonTestCase):
 
     def test_unreadable_audio_fails_in_the_core_and_changes_nothing(self):
         obj = self.load_character()
-        bad = Path(bpy.app.tempdir or "/tmp") / "sdt_not_audio.wav"
+        bad = Path(bpy.app.tempdir or tempfile.gettempdir()) / "sdt_not_audio.wav"
         bad.write_bytes(b"this is not a wav file" * 10)
         self.addCleanup(bad.unlink, True)
         bpy.context.scene.sdt.audio_path = str(bad)

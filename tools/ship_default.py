@@ -6,7 +6,8 @@ Candidates are template-BP and template-VAE. The one with the lower FTD on the h
 E_lip is within 10 % of the other's (the paper's trade-off: templates buy realism, lips must not pay for it).
 Writes ``sdt_core/data/default_model.safetensors``, the benchmark pose VAE used for FTD
 (``sdt_core/data/benchmark_vae.safetensors``), and ``sdt_core/data/default_model.json`` with the held-out metrics
-that ``tests/core/data/test_default_model.py`` checks and ``docs/MODEL_CARD.md`` reports.
+that ``tests/core/data/test_default_model.py`` checks and ``docs/MODEL_CARD.md`` reports. The card names no path
+of the machine that trained the model: paths in the training config are written relative to ``WORK``.
 """
 
 from __future__ import annotations
@@ -28,6 +29,23 @@ def _run_seconds(run: Path, name: str) -> float:
     return (run / f"{name}.safetensors").stat().st_mtime - (run / "config.json").stat().st_mtime
 
 
+def portable_paths(config: dict, work: Path) -> dict:
+    """The training config with its paths (``out_dir``, ``data.root``, ``vae_checkpoint``) made ``WORK/...``
+    (relative to the work folder, as the card's command names it); a path outside it keeps only its file name."""
+
+    def portable(value: str) -> str:
+        if not value:
+            return value
+        path = Path(value).resolve()
+        if path.is_relative_to(work.resolve()):
+            return (Path("WORK") / path.relative_to(work.resolve())).as_posix()
+        return path.name
+
+    data = {**config["data"], "root": portable(config["data"]["root"])}
+    return {**config, "out_dir": portable(config["out_dir"]), "vae_checkpoint": portable(config["vae_checkpoint"]),
+            "data": data}
+
+
 def main() -> None:
     work = Path(sys.argv[1])
     stride = int(sys.argv[2]) if len(sys.argv) > 2 else 10  # the --stride of paper_claims.py
@@ -40,7 +58,7 @@ def main() -> None:
     run = work / "runs" / choice
     shutil.copyfile(run / f"{choice}.safetensors", DATA / "default_model.safetensors")
     shutil.copyfile(work / "runs" / "vae" / "vae.safetensors", DATA / "benchmark_vae.safetensors")
-    config = json.loads((run / "config.json").read_text())
+    config = portable_paths(json.loads((run / "config.json").read_text()), work)
     other = "sdt-vae" if choice == "bp" else "bp"
     if lips_ok[other]:
         because = (f"both keep E_lip within 10 % of the better one; {choice} has the lower held-out FTD "

@@ -41,3 +41,18 @@ def test_heldout_metrics_match_the_model_card(tmp_path):
     assert row["clips"] == expected["clips"]
     for key in ("L2", "E_lip", "FTD"):
         assert row[key] == pytest.approx(expected[key], rel=0.02), key
+
+
+def test_model_card_names_no_path_of_the_training_machine():
+    """Every path in the shipped model card is relative (``WORK/...`` as its command names the work folder)."""
+    card = json.loads(CARD.read_text())
+
+    def strings(value):
+        if isinstance(value, dict):
+            return [s for v in value.values() for s in strings(v)]
+        if isinstance(value, list):
+            return [s for v in value for s in strings(v)]
+        return [value] if isinstance(value, str) else []
+
+    assert card["training"]["config"]["out_dir"].startswith("WORK/")
+    assert not [s for s in strings(card) if s.startswith(("/", "~")) or s[1:3] == ":\\"]
