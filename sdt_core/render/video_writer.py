@@ -14,6 +14,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +39,7 @@ class Soundtrack:
         return len(self.samples) / self.sample_rate
 
 
-def import_av():  # PyAV's module (typed by PyAV itself)
+def import_av() -> Any:  # PyAV's module (it has no type information)
     """PyAV, or a clear error saying how to get it."""
     try:
         import av
@@ -64,14 +65,14 @@ def _pad_even(frame: np.ndarray) -> np.ndarray:
 class _Muxer:
     """One open mp4 container: a video stream and, with a soundtrack, an AAC stream fed in step with the frames."""
 
-    def __init__(self, av, path: Path, fps: float, size: tuple[int, int], audio: Soundtrack | None) -> None:
+    def __init__(self, av: Any, path: Path, fps: float, size: tuple[int, int], audio: Soundtrack | None) -> None:
         self.av, self.fps, self.audio, self.audio_pos = av, fps, audio, 0
         self.container = av.open(str(path), "w", format="mp4", options={"movflags": "+faststart"})
         self.video = self.container.add_stream("libx264", rate=Fraction(fps).limit_denominator(1001))
         self.video.height, self.video.width = size
         self.video.pix_fmt = "yuv420p"
         self.video.options = dict(X264_OPTIONS)
-        self.sound = None
+        self.sound: Any = None
         if audio is not None:
             self.sound = self.container.add_stream("aac", rate=audio.sample_rate)
             self.sound.layout = "mono"
@@ -87,13 +88,16 @@ class _Muxer:
 
     def _add_audio(self, end: int) -> None:
         """Encode the soundtrack up to sample ``end`` (in whole AAC frames, the last one short)."""
-        samples = self.audio.samples
+        audio = self.audio
+        if audio is None:  # no soundtrack: add_frame and finish never call this then
+            return
+        samples = audio.samples
         end = min(end, len(samples))
         while self.audio_pos < end and (end - self.audio_pos >= AAC_FRAME or end == len(samples)):
             chunk = samples[self.audio_pos : min(self.audio_pos + AAC_FRAME, end)]
             frame = self.av.AudioFrame.from_ndarray(np.ascontiguousarray(chunk[None, :]), format="fltp",
                                                     layout="mono")
-            frame.sample_rate, frame.pts = self.audio.sample_rate, self.audio_pos
+            frame.sample_rate, frame.pts = audio.sample_rate, self.audio_pos
             for packet in self.sound.encode(frame):
                 self.container.mux(packet)
             self.audio_pos += len(chunk)
@@ -128,7 +132,7 @@ def write_mp4(path: str | Path, frames: Iterable[np.ndarray], *, fps: float, num
         for count, frame in enumerate(frames, start=1):
             frame = _pad_even(np.asarray(frame, np.uint8))
             if muxer is None:
-                muxer = _Muxer(av, tmp, fps, frame.shape[:2], audio)
+                muxer = _Muxer(av, tmp, fps, (frame.shape[0], frame.shape[1]), audio)
             muxer.add_frame(count - 1, frame)
             if progress:
                 progress(count, num_frames)

@@ -6,6 +6,8 @@ Audio to Body Dynamics needs nothing of its own here: it trains with L1 like a p
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 from torch import nn
 from torch.func import functional_call
@@ -26,8 +28,9 @@ def build_baseline(cfg: TrainConfig, stats: SpeakerStats) -> SDTModel:
     ``stats`` are the training split's statistics: global ones for Speech2Gesture (the reference trains it on
     global poses), hierarchical ones for the others.
     """
-    common = {"name": cfg.run_name, "template_kind": "none", "num_templates": 0, "speaker": stats.to_flat(),
-              "family": cfg.variant, "notes": f"trained with variant {cfg.variant}: {describe(cfg.variant)}"}
+    common: dict[str, Any] = {  # ModelConfig's fields shared by the families
+        "name": cfg.run_name, "template_kind": "none", "num_templates": 0, "speaker": stats.to_flat(),
+        "family": cfg.variant, "notes": f"trained with variant {cfg.variant}: {describe(cfg.variant)}"}
     if cfg.variant == "s2g":
         config = ModelConfig(generator=GeneratorConfig(template_dim=0, channels=cfg.channels, norm="bn"),
                              family_config=Speech2GestureConfig(discriminator=cfg.discriminator), **common)
