@@ -156,20 +156,30 @@ def parameter_counts(model_files: dict[str, Path]) -> dict[str, dict[str, int]]:
     return counts
 
 
+def _finished(work: Path, variant: str, steps: int) -> bool:
+    timing = work / "runs" / variant / "time.json"
+    return timing.is_file() and json.loads(timing.read_text())["steps"] >= steps
+
+
 def report(work: Path, args: argparse.Namespace) -> dict:
-    files = {v: work / "runs" / v / f"{v}.safetensors" for v in MODELS}
+    """The table for every model that reached the budget (the others are listed as missing)."""
+    done = [v for v in MODELS if _finished(work, v, args.steps)]
+    if not done or not _finished(work, "vae", args.vae_steps):
+        raise SystemExit(f"nothing to report yet in {work}: no model (or no pose VAE) reached its budget")
+    files = {v: work / "runs" / v / f"{v}.safetensors" for v in done}
     vae = work / "runs" / "vae" / "vae.safetensors"
-    sdt("evaluate", *(str(files[v]) for v in MODELS), "--data", str(work / "data"), "--speaker", "benchmark",
+    sdt("evaluate", *(str(files[v]) for v in done), "--data", str(work / "data"), "--speaker", "benchmark",
         "--vae", str(vae), "--out", str(work / "eval"), "--seed", str(args.seed))
     rows = json.loads((work / "eval" / "results.json").read_text())
-    timing = {v: json.loads((work / "runs" / v / "time.json").read_text()) for v in (*MODELS, "vae")}
+    timing = {v: json.loads((work / "runs" / v / "time.json").read_text()) for v in (*done, "vae")}
     result = {"steps": args.steps, "batch_size": 32, "channels": args.channels, "hidden": args.hidden,
               "discriminator": args.disc_channels, "vae_steps": args.vae_steps,
               "flow_steps": args.flow_steps, "lr": args.lr, "seed": args.seed,
               "threads": os.environ.get("OMP_NUM_THREADS", "default"), "cpus": os.cpu_count(),
               "load_average": os.getloadavg(), "evaluation": rows, "training": timing,
               "parameters": parameter_counts(files), "speed": generation_speed(files, args.seconds)}
-    result["final_train_loss"] = {v: _last_losses(work / "runs" / v) for v in MODELS}
+    result["final_train_loss"] = {v: _last_losses(work / "runs" / v) for v in done}
+    result["missing"] = [v for v in MODELS if v not in done]
     (work / "report.json").write_text(json.dumps(result, indent=2))
     print(format_table(result))
     return result
@@ -186,7 +196,7 @@ def format_table(result: dict) -> str:
     rows = {r["model"]: r for r in result["evaluation"]}
     head = "| model | L2 ↓ | E_lip ↓ | FTD ↓ | parameters | training (CPU min / wall min) | realtime factor (60 s) |"
     lines = [head, "|---|---:|---:|---:|---:|---:|---:|"]
-    for v in MODELS:
+    for v in (v for v in MODELS if v in rows):
         r, p, t, s = rows[v], result["parameters"][v], result["training"][v], result["speed"][v]
         params = f"{p['generation'] / 1e6:.2f} M" + (f" (+{p['training_only'] / 1e6:.2f} M D)" if p["training_only"]
                                                      else "")
