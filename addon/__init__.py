@@ -1,7 +1,7 @@
 """SDT gestures: speech -> 2-D gesture keypoints -> a baked action on a character (docs/addon.md).
 
-This file stays tiny: ``register``/``unregister`` delegate to ``registration.py``. ``compat.py`` holds every
-Blender-version branch; ``bridge.py`` is the only place numpy arrays meet bpy; ``runner.py`` runs the core.
+This file stays tiny: ``register``/``unregister`` delegate to ``registration.py``. ``blender_compat.py`` holds every
+Blender-version branch; ``bake/`` is where numpy arrays meet bpy; ``core_link/`` runs the core (docs/architecture.md).
 """
 
 bl_info = {

@@ -1,9 +1,93 @@
-"""sdt_core never imports bpy or mathutils (the add-on's side of the boundary)."""
+"""The layers (docs/architecture.md): sdt_core never imports bpy or mathutils, and every import between two
+folders of sdt_core, rigs and addon points down the layers or is one of the few sideways arrows listed here."""
+
+from __future__ import annotations
 
 import subprocess
 import sys
 
 from tests.conftest import REPO
+from tests.test_import_graph import _imports, _module_name
+
+# Bottom first; a folder may import the folders of the tiers below its own. "" is the package's own __init__.
+CORE_TIERS = (
+    {"errors"},  # the error family
+    {"", "keypoints", "data"},  # base: the version, the keypoint schema, the shipped files
+    {"audio", "models"},  # the model and its front-end
+    {"formats"},  # files
+    {"inference", "lifting", "usdskel", "dataset", "video", "synthetic", "render", "evaluation", "training"},  # tasks
+    {"worker", "numpy_engine", "cli"},  # entry points
+    {"__main__"},  # python -m sdt_core
+)
+CORE_SIDEWAYS = {
+    ("audio", "models"), ("models", "audio"),  # the mel front-end reads AudioConfig; the config reads SAMPLE_RATE
+    ("evaluation", "dataset"), ("training", "dataset"), ("training", "evaluation"),
+    ("numpy_engine", "worker"),  # the numpy engine answers the worker's protocol
+    ("cli", "worker"),  # `sdt worker` starts the worker
+}
+ADDON_TIERS = (
+    {"core_link", "errors", "blender_compat"},  # core_link is bpy-free; errors needs core_link's core_path
+    {"bake", "usd"},
+    {"ui", "batch"},
+    {"registration"},
+    {""},  # addon/__init__.py: register() and bl_info
+)
+ADDON_SIDEWAYS = {("errors", "core_link")}
+
+
+def _folder(module: str) -> str:
+    """The folder (sub-package or top module) of a module under its package: sdt_core.formats.atomic -> formats."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def _arrows() -> dict[tuple[str, str], str]:
+    """Every import between two folders of our packages: (from, to) as 'package.folder' -> one module that does it."""
+    files = {_module_name(p): p for package in ("sdt_core", "rigs", "addon") for p in (REPO / package).rglob("*.py")}
+    arrows: dict[tuple[str, str], str] = {}
+    for name, path in files.items():
+        for target in _imports(path, name):
+            if target not in files:
+                continue
+            source = f"{name.split('.')[0]}.{_folder(name)}"
+            dest = f"{target.split('.')[0]}.{_folder(target)}"
+            if dest == "addon." and target != name:  # `from .. import blender_compat` names the package too
+                continue
+            if source != dest and not (name.startswith("rigs") and target.startswith("rigs")):
+                arrows.setdefault((source, dest), f"{name} imports {target}")
+    return arrows
+
+
+def _allowed(source: str, dest: str) -> bool:
+    (spkg, sfolder), (dpkg, dfolder) = source.split("."), dest.split(".")
+    if spkg == "rigs":
+        return dest == "sdt_core.errors"  # rigs raises the core's errors (the add-on ships sdt_core beside rigs)
+    if spkg == "sdt_core":
+        return dpkg == "sdt_core" and _downward(CORE_TIERS, CORE_SIDEWAYS, sfolder, dfolder)
+    if dpkg == "addon":
+        return _downward(ADDON_TIERS, ADDON_SIDEWAYS, sfolder, dfolder)
+    return True  # addon -> sdt_core, rigs: what Blender's Python can import is test_import_graph's to check
+
+
+def _downward(tiers: tuple[set[str], ...], sideways: set[tuple[str, str]], source: str, dest: str) -> bool:
+    rank = {folder: i for i, tier in enumerate(tiers) for folder in tier}
+    assert source in rank and dest in rank, f"{source} or {dest} is in no tier of tests/test_layering.py"
+    return rank[dest] < rank[source] or (source, dest) in sideways
+
+
+def test_every_import_between_folders_points_down_the_layers():
+    arrows = _arrows()
+    assert ("sdt_core.cli", "sdt_core.inference") in arrows and ("addon.ui", "addon.core_link") in arrows
+    wrong = sorted(why for (source, dest), why in arrows.items() if not _allowed(source, dest))
+    assert not wrong, "imports against the layers of docs/architecture.md:\n" + "\n".join(wrong)
+
+
+def test_the_layer_rule_refuses_an_upward_arrow():
+    assert not _allowed("sdt_core.formats", "sdt_core.inference")
+    assert not _allowed("sdt_core.worker", "sdt_core.cli")
+    assert not _allowed("rigs.rigmap", "sdt_core.formats")
+    assert not _allowed("addon.bake", "addon.ui")
+    assert _allowed("sdt_core.training", "sdt_core.evaluation") and _allowed("addon.ui", "addon.bake")
 
 
 def test_sdt_core_imports_without_bpy():
