@@ -53,7 +53,7 @@ def test_renderer_file_round_trip(tmp_path):
         torch.testing.assert_close(full(*x).image, want, atol=0, rtol=0)
         assert (half(*x).image - want).abs().mean() < 5e-3
     (tmp_path / "bad.safetensors").write_bytes(b"nonsense")
-    with pytest.raises(CheckpointError, match="bad.safetensors"):
+    with pytest.raises(CheckpointError, match=r"bad\.safetensors"):
         load_renderer(tmp_path / "bad.safetensors")
     with pytest.raises(CheckpointError, match="not found"):
         load_renderer(tmp_path / "none.safetensors")
