@@ -114,6 +114,12 @@ def cmd_preview(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train_renderer(args: argparse.Namespace) -> int:
+    from ..render.train_command import run
+
+    return run(args)
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
@@ -268,6 +274,13 @@ def build_parser() -> argparse.ArgumentParser:
                    "the first, each labelled with its template")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_preview)
+
+    from ..render.train_command import add_arguments as renderer_arguments
+
+    tr = sub.add_parser("train-renderer", help="a per-person image-warp renderer from one video prepared by "
+                        "sdt prepare-video; prints L1, SSIM and PSNR on the video's last 20 %% of frames")
+    renderer_arguments(tr)
+    tr.set_defaults(func=cmd_train_renderer)
 
     d = sub.add_parser("demo", help="the whole product on the bundled speech: take, preview video, summary")
     d.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
