@@ -101,7 +101,8 @@ def cmd_preview(args: argparse.Namespace) -> int:
 
     from ..render.preview import PreviewOptions, make_preview
 
-    options = PreviewOptions(audio=args.audio, silent=args.no_audio)
+    options = PreviewOptions(renderer=args.renderer, audio=args.audio, silent=args.no_audio, source=args.source,
+                             source_keypoints=args.source_keypoints, weights=args.weights)
     takes = [Path(args.take), *map(Path, args.side_by_side or [])]
     out = Path(args.output) if args.output else takes[0].with_suffix(".mp4")
     with tqdm(total=0, unit="frame", desc="drawing", disable=args.quiet, leave=False) as bar:
@@ -272,6 +273,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-audio", action="store_true", help="a silent video")
     p.add_argument("--side-by-side", nargs="+", metavar="TAKE", help="more takes of the same speech, drawn beside "
                    "the first, each labelled with its template")
+    p.add_argument("--renderer", choices=("skeleton", "warp"), default="skeleton",
+                   help="skeleton lines (default) or the image-warp renderer on --source")
+    p.add_argument("--source", type=Path, help="warp: a photo of the person to animate (jpg, png)")
+    p.add_argument("--source-keypoints", type=Path, help="warp: the photo's keypoints (an npz with pose (137, 3) "
+                   "or (1, 3, 137), as sdt prepare-video writes); default: MediaPipe on the photo (.venv-pose)")
+    p.add_argument("--weights", type=Path, help="warp: a renderer trained on this person (sdt train-renderer); "
+                   "default: the coarse warp alone")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_preview)
 

@@ -25,6 +25,32 @@ def inpaint_background(bgr: np.ndarray, foreground: np.ndarray) -> np.ndarray:
     return cv2.inpaint(np.ascontiguousarray(bgr), grown, INPAINT_RADIUS, cv2.INPAINT_TELEA)
 
 
+def limb_layers(source: torch.Tensor, hard: torch.Tensor) -> torch.Tensor:
+    """The source cut into its 8 limb layers: premultiplied colour and alpha, ``(B, 8, 4, H, W)``.
+
+    ``source`` ``(B, 3, H, W)``, ``hard`` ``(B, 9, H, W)`` one-hot masks (background first).
+    """
+    alpha = hard[:, 1:, None]  # (B, 8, 1, H, W)
+    return torch.cat([source[:, None] * alpha, alpha], dim=2)
+
+
+def paint_layers(layers: torch.Tensor, transforms: torch.Tensor, usable: torch.Tensor,
+                 background: torch.Tensor) -> torch.Tensor:
+    """Warp each limb layer by its transform and paint them over ``background``, torso first and hands last.
+
+    Limbs without a transform (``usable`` False) or without pixels are left out, and not warped at all.
+    """
+    out = background
+    present = (layers[:, :, 3].flatten(2).amax(dim=2) > 0) & usable  # (B, 8)
+    for limb in PAINT_ORDER:
+        if not present[:, limb].any():
+            continue
+        warped = warp_layers(layers[:, limb : limb + 1], transforms[:, limb : limb + 1])[:, 0]  # (B, 4, H, W)
+        keep = present[:, limb, None, None, None].float()
+        out = out * (1.0 - warped[:, 3:] * keep) + warped[:, :3] * keep
+    return out
+
+
 def coarse_warp(source: torch.Tensor, hard: torch.Tensor, transforms: torch.Tensor, usable: torch.Tensor,
                 background: torch.Tensor) -> torch.Tensor:
     """Paint the warped limb layers over ``background``.
@@ -36,11 +62,4 @@ def coarse_warp(source: torch.Tensor, hard: torch.Tensor, transforms: torch.Tens
     Returns:
         ``(B, 3, H, W)`` in the images' range.
     """
-    limb_masks = hard[:, 1:, None] * usable[:, :, None, None, None].float()  # (B, 8, 1, H, W)
-    layers = torch.cat([source[:, None] * limb_masks, limb_masks], dim=2)  # premultiplied colour + alpha
-    warped = warp_layers(layers, transforms)  # (B, 8, 4, H, W)
-    out = background
-    for limb in PAINT_ORDER:
-        colour, alpha = warped[:, limb, :3], warped[:, limb, 3:]
-        out = out * (1.0 - alpha) + colour
-    return out
+    return paint_layers(limb_layers(source, hard), transforms, usable, background)

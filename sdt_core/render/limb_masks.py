@@ -8,6 +8,8 @@ is ``1 - max`` over the limbs. A limb with any of its points invalid gets no mas
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 
 from .heatmaps import pixel_grid
@@ -16,16 +18,25 @@ from .pose_layout import LIMB_SIGMA_PERP, LIMBS
 LOG_EPS = 1e-10
 
 
+def limb_spreads(spread: float | Sequence[float]) -> tuple[float, ...]:
+    """One widening factor per limb from one for all or a sequence of 8."""
+    values = (float(spread),) * len(LIMBS) if isinstance(spread, int | float) else tuple(map(float, spread))
+    if len(values) != len(LIMBS) or not all(v > 0 for v in values):
+        raise ValueError(f"spread: expected one positive factor or {len(LIMBS)}, got {spread!r}")
+    return values
+
+
 def limb_priors(points: torch.Tensor, valid: torch.Tensor, size: tuple[int, int], scale: float,
-                spread: float = 1.0) -> torch.Tensor:
+                spread: float | Sequence[float] = 1.0) -> torch.Tensor:
     """``points (B, 122, 2)``, ``valid (B, 122)`` -> the 8 limbs' oriented-Gaussian priors ``(B, 8, H, W)``.
 
-    ``spread`` widens every Gaussian (both axes) by that factor: 1 is the reference's prior, which marks the core
-    of each limb for the network to grow from; the coarse warp, which has no network, uses wider masks.
+    ``spread`` widens the Gaussians (both axes) by that factor, one for all limbs or one per limb: 1 is the
+    reference's prior, which marks the core of each limb for the network to grow from; the coarse warp, which has
+    no network, uses wider masks.
     """
     x, y = pixel_grid(size, points.device)
     masks = []
-    for limb, perp in zip(LIMBS, LIMB_SIGMA_PERP, strict=True):
+    for limb, perp, widen in zip(LIMBS, LIMB_SIGMA_PERP, limb_spreads(spread), strict=True):
         p = points[:, list(limb)].float()  # (B, n, 2)
         ok = valid[:, list(limb)].all(dim=1).float()  # (B,)
         centre = p.mean(dim=1)  # (B, 2)
@@ -33,8 +44,8 @@ def limb_priors(points: torch.Tensor, valid: torch.Tensor, size: tuple[int, int]
         length2 = (axis**2).sum(dim=1)
         u = axis / length2.clamp_min(1e-12).sqrt()[:, None]  # unit axis (B, 2)
         u = torch.where(length2[:, None] > 1e-12, u, torch.tensor([1.0, 0.0], device=points.device))
-        var_along = torch.clamp(length2 / 1.5, min=5.0 * scale**2) * spread**2  # the floor of 5 px², rescaled
-        var_perp = (perp * scale * spread) ** 2
+        var_along = torch.clamp(length2 / 1.5, min=5.0 * scale**2) * widen**2  # the floor of 5 px², rescaled
+        var_perp = (perp * scale * widen) ** 2
         dx, dy = x - centre[:, 0, None, None], y - centre[:, 1, None, None]  # (B, H, W)
         along = dx * u[:, 0, None, None] + dy * u[:, 1, None, None]
         across = -dx * u[:, 1, None, None] + dy * u[:, 0, None, None]

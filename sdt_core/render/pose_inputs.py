@@ -8,6 +8,7 @@ transforms need both poses. Images are RGB tensors ``(B, 3, H, W)`` in [-1, 1] (
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +18,9 @@ from .heatmaps import joint_heatmaps
 from .limb_masks import hard_masks, limb_priors, log_prior
 from .similarity import limb_transforms
 
-COARSE_SPREAD = 1.5  # the coarse warp's masks: the prior's Gaussians this much wider (docs/preview.md §5)
+# The coarse warp's masks: the prior's Gaussians this much wider, per limb (head, torso, four arm parts, hands);
+# the reference's head and hand priors mark only their centres (docs/preview.md §5).
+COARSE_SPREAD = (3.0, 1.5, 1.5, 1.5, 1.5, 1.5, 2.5, 2.5)
 
 
 @dataclass
@@ -48,7 +51,7 @@ class PoseInputs:
 
 
 def pose_maps(points: torch.Tensor, valid: torch.Tensor, size: tuple[int, int], scale: float,
-              coarse_spread: float = COARSE_SPREAD) -> PoseMaps:
+              coarse_spread: float | Sequence[float] = COARSE_SPREAD) -> PoseMaps:
     """Heatmaps, the reference's log prior, and hard masks from the prior widened by ``coarse_spread``."""
     return PoseMaps(points.float(), valid.bool(), joint_heatmaps(points, valid, size, scale),
                     log_prior(limb_priors(points, valid, size, scale)),
@@ -63,7 +66,8 @@ def pair_inputs(source: PoseMaps, target_points: torch.Tensor, target_valid: tor
 
 
 def pose_inputs(source: torch.Tensor, source_valid: torch.Tensor, target: torch.Tensor, target_valid: torch.Tensor,
-                size: tuple[int, int], scale: float, coarse_spread: float = COARSE_SPREAD) -> PoseInputs:
+                size: tuple[int, int], scale: float,
+                coarse_spread: float | Sequence[float] = COARSE_SPREAD) -> PoseInputs:
     """Everything for ``(B, 122, 2)`` source and target points (with validity) in one call."""
     src = pose_maps(source, source_valid, size, scale, coarse_spread)
     return pair_inputs(src, target, target_valid, joint_heatmaps(target, target_valid, size, scale))

@@ -24,7 +24,7 @@ from .video_writer import Soundtrack, fit_soundtrack, write_mp4
 
 log = logging.getLogger(__name__)
 
-RENDERERS: Final = ("skeleton",)
+RENDERERS: Final = ("skeleton", "warp")
 
 
 @dataclass(frozen=True)
@@ -32,18 +32,26 @@ class PreviewOptions:
     """How to draw and what to play.
 
     ``audio``: the speech to mux (default: the take's own file, found by name and hash); ``silent``: no sound.
-    ``renderer``: ``skeleton`` (lines on white).
+    ``renderer``: ``skeleton`` (lines on white) or ``warp`` (the photo ``source`` warped part by part; its keypoints
+    from ``source_keypoints`` or extracted with MediaPipe; refined by the trained ``weights`` when given).
     """
 
     renderer: str = "skeleton"
     audio: Path | None = None
     silent: bool = False
+    source: Path | None = None
+    source_keypoints: Path | None = None
+    weights: Path | None = None
 
     def __post_init__(self) -> None:
         if self.renderer not in RENDERERS:
             raise SdtError(f"unknown renderer {self.renderer!r}; expected one of {', '.join(RENDERERS)}")
         if self.silent and self.audio is not None:
             raise SdtError("--audio and --no-audio contradict each other: give one")
+        if self.renderer == "skeleton" and (self.source or self.source_keypoints or self.weights):
+            raise SdtError("--source, --source-keypoints and --weights belong to --renderer warp")
+        if self.renderer == "warp" and self.source is None:
+            raise SdtError("--renderer warp needs --source PHOTO (the person to animate)")
 
 
 @dataclass(frozen=True)
@@ -68,9 +76,13 @@ def _skeleton(take: Take, size: tuple[int, int]) -> Iterable[np.ndarray]:
 
 
 def _frame_source(options: PreviewOptions, count: int) -> tuple[FrameSource, tuple[int, int]]:
-    """What draws one take's frames, and the panel size."""
-    del options
-    return _skeleton, panel_size(count)
+    """What draws one take's frames, and the panel size. Reads (and checks) the photo for the warp renderer."""
+    if options.renderer == "skeleton":
+        return _skeleton, panel_size(count)
+    from .photo_source import load_photo_renderer
+
+    renderer = load_photo_renderer(options.source, options.source_keypoints, options.weights)
+    return renderer.frames, renderer.panel_size(count)
 
 
 def make_preview(take_paths: Sequence[str | Path], output: str | Path, options: PreviewOptions | None = None,

@@ -17,6 +17,7 @@ from safetensors.torch import load_file, safe_open, save
 
 from ..errors import CheckpointError
 from ..formats.atomic import atomic_write
+from .limb_masks import limb_spreads
 from .networks import NetworkConfig, WarpGenerator
 
 FORMAT_NAME = "sdt-warp-renderer"
@@ -29,11 +30,11 @@ class RendererInfo:
 
     network: NetworkConfig
     size: tuple[int, int]  # the canvas (H, W) it was trained at
-    coarse_spread: float  # the coarse warp's mask width it was trained with (pose_inputs.COARSE_SPREAD)
+    coarse_spread: tuple[float, ...]  # the coarse warp's mask widths per limb (pose_inputs.COARSE_SPREAD)
     training: dict[str, Any] = field(default_factory=dict)  # steps, seconds, source video, figures
 
     def to_dict(self) -> dict[str, Any]:
-        return {"network": self.network.to_dict(), "size": list(self.size), "coarse_spread": self.coarse_spread,
+        return {"network": self.network.to_dict(), "size": list(self.size), "coarse_spread": list(self.coarse_spread),
                 "training": self.training}
 
 
@@ -61,7 +62,7 @@ def _read_info(path: Path) -> RendererInfo:
     try:
         doc = json.loads(meta["config"])
         return RendererInfo(network=NetworkConfig(**doc["network"]), size=(int(doc["size"][0]), int(doc["size"][1])),
-                            coarse_spread=float(doc["coarse_spread"]), training=dict(doc.get("training", {})))
+                            coarse_spread=limb_spreads(doc["coarse_spread"]), training=dict(doc.get("training", {})))
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{path}: malformed renderer config ({exc})") from exc
 

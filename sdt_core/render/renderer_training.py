@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -48,7 +48,7 @@ class RendererTrainConfig:
     adv_weight: float = 0.5
     train_fraction: float = 0.8
     seed: int = 0
-    coarse_spread: float = COARSE_SPREAD
+    coarse_spread: tuple[float, ...] = COARSE_SPREAD
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
     def __post_init__(self) -> None:
@@ -76,7 +76,7 @@ class FrameTensors:
     size: tuple[int, int]
 
     @classmethod
-    def of(cls, person: PersonFrames, coarse_spread: float) -> FrameTensors:
+    def of(cls, person: PersonFrames, coarse_spread: float | Sequence[float]) -> FrameTensors:
         images = torch.cat([to_tensor(im) for im in person.images])
         size = tuple(person.images.shape[1:3])
         maps = pose_maps(torch.from_numpy(person.points), torch.from_numpy(person.valid), size, person.scale,
@@ -167,7 +167,8 @@ def train_renderer(person: PersonFrames, config: RendererTrainConfig | None = No
 
 @torch.no_grad()
 def evaluate(person: PersonFrames, generator: WarpGenerator | None, train_fraction: float = 0.8,
-             coarse_spread: float = COARSE_SPREAD) -> tuple[dict[str, dict[str, float]], dict[str, torch.Tensor]]:
+             coarse_spread: float | Sequence[float] = COARSE_SPREAD,
+             ) -> tuple[dict[str, dict[str, float]], dict[str, torch.Tensor]]:
     """L1, SSIM and PSNR (images in [0, 1]) on the test frames, the first frame as the source, per method.
 
     Returns the mean figures per method and the images ``(T, 3, H, W)`` per method plus ``"truth"``.

@@ -7,6 +7,7 @@ import torch
 
 from sdt_core.errors import CheckpointError
 from sdt_core.render.networks import Discriminator, NetworkConfig, ResUNet, WarpGenerator
+from sdt_core.render.pose_inputs import COARSE_SPREAD
 from sdt_core.render.renderer_file import RendererInfo, load_renderer, save_renderer
 
 TINY = NetworkConfig(ngf=4, max_channels=8, levels=5, blocks=1, ndf=2)
@@ -43,7 +44,7 @@ def test_renderer_file_round_trip(tmp_path):
     """Saved and loaded, the generator gives the same images (float32 exactly, float16 closely); a wrong file
     fails with its name."""
     g = WarpGenerator(TINY).eval()
-    info = RendererInfo(network=TINY, size=(64, 32), coarse_spread=1.5, training={"steps": 0})
+    info = RendererInfo(network=TINY, size=(64, 32), coarse_spread=COARSE_SPREAD, training={"steps": 0})
     x = _inputs(1, 64, 32)
     with torch.no_grad():
         want = g(*x).image

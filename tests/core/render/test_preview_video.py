@@ -11,25 +11,8 @@ import pytest
 import soundfile as sf
 
 from sdt_core.cli.commands import main
-from sdt_core.formats.take_file import load_take, save_take
-from sdt_core.inference.generate_file import generate_take
-from sdt_core.inference.template_choice import TemplateChoice
-from tests.conftest import SPEECH
-
-ARCTIC = SPEECH / "arctic" / "arctic_a0007.wav"  # 4.0 s at 16 kHz
-OGG = SPEECH / "rhubarb" / "en_male_electricity.ogg"  # 1.07 s, 44.1 kHz
-
-
-@pytest.fixture(scope="module")
-def takes(tmp_path_factory, reference_model):
-    """Takes saved beside copies of their speech, as `sdt generate` does: talk.wav (one), short.ogg (two)."""
-    folder = tmp_path_factory.mktemp("takes")
-    talk, short = shutil.copy(ARCTIC, folder / "talk.wav"), shutil.copy(OGG, folder / "short.ogg")
-    paths = {}
-    for name, speech, template in (("talk", talk, "row:1"), ("a", short, "row:1"), ("b", short, "row:5")):
-        take = generate_take(reference_model, speech, template=TemplateChoice.parse(template), seed=3)
-        paths[name] = save_take(take, folder / f"{name}.take.npz")
-    return paths
+from sdt_core.formats.take_file import load_take
+from tests.core.render.conftest import ARCTIC
 
 
 def _streams(path):
