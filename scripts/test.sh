@@ -3,8 +3,8 @@
 # per package may only go down: tools/typecheck.py), the Python tests (slow ones included), the Blender tests under
 # Blender 3.4 (Debian's binary, installed with apt when missing and root) and under the bpy 5.0 module, the add-on's
 # interactive path in a Blender 3.4 window under Xvfb (scripts/ui_tests.sh; xvfb likewise installed with apt), then
-# the video-extraction tests in their own environment (MediaPipe's OpenCV clashes with the headless one of the main
-# environment).
+# the video-extraction and photo-keypoint tests in their own environment (MediaPipe's OpenCV clashes with the
+# headless one of the main environment).
 #   bash scripts/test.sh [PYTEST ARGS ...]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh" test
@@ -19,6 +19,7 @@ echo "[test] blender tests"
 bash scripts/blender_tests.sh
 echo "[test] UI tests: the add-on's modal path in a Blender 3.4 window under Xvfb"
 bash scripts/ui_tests.sh
-echo "[test] video extraction (MediaPipe, .venv-pose)"
+echo "[test] video extraction and photo keypoints (MediaPipe, .venv-pose)"
 bash scripts/pose_env.sh
-.venv-pose/bin/python -m pytest tests/core/video/test_extract.py tests/core/video/test_mapping.py -q -p no:cacheprovider
+.venv-pose/bin/python -m pytest tests/core/video/test_extract.py tests/core/video/test_mapping.py \
+    tests/core/render/test_photo_mediapipe.py -q -p no:cacheprovider
