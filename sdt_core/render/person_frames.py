@@ -88,7 +88,8 @@ def _read_frames(video: Path, wanted: set[int]) -> dict[int, np.ndarray]:
     cap = cv2.VideoCapture(str(video))
     if not cap.isOpened():
         raise DataError(f"{video}: OpenCV cannot open this video")
-    frames, index = {}, 0
+    frames: dict[int, np.ndarray] = {}
+    index = 0
     try:
         while len(frames) < len(wanted):
             ok, bgr = cap.read()
@@ -128,7 +129,7 @@ def load_person_frames(raw_npz: str | Path, size: tuple[int, int], video: str | 
     video_path = _video_path(raw_npz, video)
     frames = _read_frames(video_path, {int(n) for n in numbers[keep]})
     first = frames[int(numbers[keep][0])]
-    framing = Framing.around(first.shape[:2], np.median(points[keep, NECK], axis=0), size)
+    framing = Framing.around((first.shape[0], first.shape[1]), np.median(points[keep, NECK], axis=0), size)
     canvas_points = framing.points(points[keep]).astype(np.float32)
     images = np.stack([framing.image(frames[int(n)]) for n in numbers[keep]])
     return PersonFrames(images=images, points=canvas_points, valid=valid[keep], frame_numbers=numbers[keep],

@@ -122,7 +122,7 @@ class PhotoRenderer:
 
     @property
     def canvas(self) -> tuple[int, int]:
-        return tuple(self.image.shape[-2:])
+        return self.image.shape[-2], self.image.shape[-1]
 
     def panel_size(self, count: int) -> tuple[int, int]:
         """The size of each of ``count`` panels: the output size, shrunk so that the row fits 1920 px."""
@@ -140,7 +140,7 @@ class PhotoRenderer:
         """
         points = self.source.points[0].numpy().astype(np.float64)
         valid = self.source.valid[0].numpy()
-        scale = np.linalg.norm(points[R_SHOULDER] - points[L_SHOULDER]) / take_scale(take)
+        scale = float(np.linalg.norm(points[R_SHOULDER] - points[L_SHOULDER]) / take_scale(take))
         placed = from_take(take.keypoints, points[NECK], scale)  # (F, 122, 2)
         moved = points + (placed - placed.mean(axis=0))
         return np.where(valid[:, None], moved, placed)
@@ -189,7 +189,7 @@ def load_photo_renderer(photo: str | Path, keypoints: str | Path | None = None,
     pose = read_keypoints(keypoints) if keypoints is not None else photo_keypoints(image, photo)
     points, valid = from_openpose137(pose)
     where = f"{photo}" + (f" (keypoints {keypoints})" if keypoints is not None else "")
-    check_person(points, valid, image.shape[:2], where)
+    check_person(points, valid, (image.shape[0], image.shape[1]), where)
     framing, output = _canvas(image, points, info)
     canvas_points = framing.points(points)
     scale = person_scale(canvas_points, valid)

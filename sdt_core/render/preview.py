@@ -81,6 +81,8 @@ def _frame_source(options: PreviewOptions, count: int) -> tuple[FrameSource, tup
         return _skeleton, panel_size(count)
     from .photo_source import load_photo_renderer
 
+    if options.source is None:  # __post_init__ refuses this; the check narrows the type
+        raise SdtError("--renderer warp needs --source PHOTO (the person to animate)")
     renderer = load_photo_renderer(options.source, options.source_keypoints, options.weights)
     return renderer.frames, renderer.panel_size(count)
 

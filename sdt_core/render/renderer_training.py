@@ -78,7 +78,7 @@ class FrameTensors:
     @classmethod
     def of(cls, person: PersonFrames, coarse_spread: float | Sequence[float]) -> FrameTensors:
         images = torch.cat([to_tensor(im) for im in person.images])
-        size = tuple(person.images.shape[1:3])
+        size = (int(person.images.shape[1]), int(person.images.shape[2]))
         maps = pose_maps(torch.from_numpy(person.points), torch.from_numpy(person.valid), size, person.scale,
                          coarse_spread)
         return cls(images, maps, size)
@@ -150,11 +150,11 @@ def train_renderer(person: PersonFrames, config: RendererTrainConfig | None = No
         real = frames.images[target]
         fake = generate(generator, frames, inputs, source)
         opt_d.zero_grad(set_to_none=True)
-        _critic_loss(critic, fake, real).backward()
+        torch.autograd.backward(_critic_loss(critic, fake, real))
         opt_d.step()
         opt_g.zero_grad(set_to_none=True)
         loss, losses = _generator_loss(fake, real, critic, config)
-        loss.backward()
+        torch.autograd.backward(loss)
         opt_g.step()
         if progress:
             progress(step, config.steps, losses)

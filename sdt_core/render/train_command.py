@@ -9,6 +9,7 @@ import argparse
 import json
 import logging
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -17,6 +18,7 @@ from ..formats.atomic import atomic_write
 
 if TYPE_CHECKING:
     import numpy as np
+    import torch
 
     from .person_frames import PersonFrames
 
@@ -53,7 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     return parser
 
 
-def grid_image(person: PersonFrames, images: dict[str, object], train_fraction: float,
+def grid_image(person: PersonFrames, images: Mapping[str, torch.Tensor], train_fraction: float,
                blur_faces: bool) -> np.ndarray:
     """Source, target skeleton, coarse warp, refined (when trained), ground truth for up to 4 test frames."""
     import numpy as np
@@ -64,7 +66,7 @@ def grid_image(person: PersonFrames, images: dict[str, object], train_fraction: 
 
     _, test = split(len(person), train_fraction)
     rows = sorted({test[round(i)] for i in np.linspace(0, len(test) - 1, min(GRID_ROWS, len(test)))})
-    size = tuple(person.images.shape[1:3])
+    size = (int(person.images.shape[1]), int(person.images.shape[2]))
     at = {t: i for i, t in enumerate(test)}
     columns: dict[str, list[np.ndarray]] = {
         "source": [person.images[0]] * len(rows),

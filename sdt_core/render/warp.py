@@ -31,7 +31,7 @@ def sample_grid(transforms: torch.Tensor, size: tuple[int, int]) -> torch.Tensor
 
 def warp_affine(images: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
     """Warp ``images (N, C, H, W)`` by ``transforms (N, 2, 3)`` (output pixel -> input pixel), bilinear."""
-    grid = sample_grid(transforms.to(images.dtype), tuple(images.shape[-2:]))
+    grid = sample_grid(transforms.to(images.dtype), (images.shape[-2], images.shape[-1]))
     return F.grid_sample(images, grid, mode="bilinear", padding_mode="zeros", align_corners=True)
 
 
