@@ -22,6 +22,7 @@ CORE_TIERS = (
 CORE_SIDEWAYS = {
     ("audio", "models"), ("models", "audio"),  # the mel front-end reads AudioConfig; the config reads SAMPLE_RATE
     ("evaluation", "dataset"), ("training", "dataset"), ("training", "evaluation"),
+    ("render", "video"),  # the warp renderer reads a photo's keypoints with the video extractor (MediaPipe)
     ("numpy_engine", "worker"),  # the numpy engine answers the worker's protocol
     ("cli", "worker"),  # `sdt worker` starts the worker
 }
