@@ -11,10 +11,10 @@ from collections.abc import Iterable
 import numpy as np
 import torch
 
+from ..audio.rate import SAMPLE_RATE
 from ..models.sdt import SDTModel
 from .window_plan import (
     MIN_WINDOW_FRAMES,
-    SAMPLE_RATE,
     ProgressFn,
     WindowConfig,
     frame_to_sample,

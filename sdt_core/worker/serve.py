@@ -17,7 +17,7 @@ import os
 import sys
 import threading
 import traceback
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 from ..errors import SdtError
 from .handlers import handle
@@ -31,7 +31,7 @@ def _emit(reply: Reply, request_id: int | None = None) -> None:
     sys.stdout.flush()
 
 
-def _reporter(request_id: int | None):
+def _reporter(request_id: int | None) -> Callable[[str, int, int], None]:
     """``progress(stage, done, total)`` that emits Progress lines tagged with ``request_id``."""
     return lambda stage, done, total: _emit(Progress(stage, done, total), request_id)
 
