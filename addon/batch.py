@@ -169,7 +169,7 @@ def _append_blend(path: Path) -> None:
 def _default_rig_file() -> Path:
     core_path = _module("core_link.core_path")
     root = core_path.ensure_importable()
-    return Path(root) / "rigs" / "default_character.blend"
+    return Path(root) / "rigs" / "default_character" / "character.blend"
 
 
 def prepare_rig(rig: str, armature: str = "") -> bpy.types.Object:

@@ -25,14 +25,15 @@ from mathutils import Quaternion
 import addon
 from addon import blender_compat
 from addon.bake import bridge, direct_pose
+from rigs import default_character
 
 AUDIO = FIXTURES / "speech" / "arctic" / "arctic_a0007.wav"
 REFERENCE = FIXTURES.parent / "reference" / "sdt_bp_random.pth"  # ../shared/reference
 _MODEL_DIR = Path(tempfile.mkdtemp(prefix="sdt_addon_test_model_"))
 atexit.register(shutil.rmtree, _MODEL_DIR, True)  # at Blender's exit: unittest does not always tear modules down
 MODEL = _MODEL_DIR / "ref.safetensors"
-CHARACTER = REPO / "rigs" / "default_character.blend"
-ARMATURE = "SDT_Character"
+CHARACTER = default_character.BLEND
+ARMATURE = default_character.NAME
 START = 11
 
 

@@ -61,7 +61,7 @@ else:
 vendor = sys.modules[module + ".core_link.core_path"].ensure_importable()
 check = bpy.ops.sdt.check_setup()
 report = sys.modules[module + ".ui.preferences"].last_check()
-bpy.ops.wm.open_mainfile(filepath=str(vendor / "rigs" / "default_character.blend"))
+bpy.ops.wm.open_mainfile(filepath=str(vendor / "rigs" / "default_character" / "character.blend"))
 bpy.context.scene.sdt.audio_path = audio
 bpy.context.view_layer.objects.active = bpy.data.objects["SDT_Character"]
 result = bpy.ops.sdt.generate_gestures(save_take=take, template="row:3")
@@ -120,7 +120,7 @@ class BuildTest(BlenderTestCase):
         for name in ADDON_FILES:
             assert f"sdt_gestures/{name}" in names, name
         for name in ("rigs/rigmap.py", "rigs/roles.py", "rigs/names.py", "rigs/maps/default.json",
-                     "rigs/maps/mixamo.json", "rigs/default_character.blend", "sdt_core/__init__.py",
+                     "rigs/maps/mixamo.json", "rigs/default_character/character.blend", "sdt_core/__init__.py",
                      "sdt_core/lifting/take.py", "sdt_core/lifting/take_files.py", "sdt_core/formats/take_file.py",
                      "sdt_core/usdskel/scene.py", "sdt_core/usdskel/writer.py"):
             assert f"sdt_gestures/_vendor/{name}" in names, name

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import bpy
 import numpy as np
-from helpers import REPO, BlenderTestCase
+from helpers import BlenderTestCase
 
 from addon import blender_compat
 from addon.bake import bridge
+from rigs import default_character
 
-CHARACTER = REPO / "rigs" / "default_character.blend"
+CHARACTER = default_character.BLEND
 
 
 def _fake_lifted(obj, rigmap, frames: int = 6):

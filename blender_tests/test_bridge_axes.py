@@ -13,13 +13,14 @@ from __future__ import annotations
 import math
 
 import bpy
-from helpers import REPO, RIGS, BlenderTestCase, enable_rigify, import_rig
+from helpers import RIGS, BlenderTestCase, enable_rigify, import_rig
 from mathutils import Quaternion, Vector
 
 from addon.bake import bridge
+from rigs import default_character
 from rigs.roles import AXES, axis_group
 
-CHARACTER = REPO / "rigs" / "default_character.blend"
+CHARACTER = default_character.BLEND
 ANGLE = math.radians(20.0)
 DOWN = Vector((0.0, 0.0, -1.0))
 

@@ -19,8 +19,9 @@ from mathutils import Quaternion, Vector
 from test_addon import START, AddonTestCase, _Captured
 
 from addon.bake import bridge, direct_pose
+from rigs import default_character
 
-CHARACTER = REPO / "rigs" / "default_character.blend"
+CHARACTER = default_character.BLEND
 N = 24
 
 

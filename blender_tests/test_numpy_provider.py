@@ -33,7 +33,7 @@ sys.path.insert(0, repo)
 import addon
 addon.register()
 import numpy
-bpy.ops.wm.open_mainfile(filepath=str(Path(repo) / "rigs" / "default_character.blend"))
+bpy.ops.wm.open_mainfile(filepath=str(Path(repo) / "rigs" / "default_character" / "character.blend"))
 bpy.context.scene.sdt.audio_path = audio
 bpy.context.view_layer.objects.active = bpy.data.objects["SDT_Character"]
 result = bpy.ops.sdt.generate_gestures()

@@ -5,15 +5,14 @@ from __future__ import annotations
 import math
 
 import bpy
-from helpers import REPO, RIGS, BlenderTestCase, enable_rigify, import_rig, reset
+from helpers import RIGS, BlenderTestCase, enable_rigify, import_rig, reset
 from mathutils import Vector
 
-from rigs.build_default_character import BODY_NAME, COMMAND, NAME, build
-from rigs.default_skeleton import COLLECTIONS, arm_frame, mirror
+from rigs.default_character import BLEND, BODY_NAME, NAME
+from rigs.default_character.build import COMMAND, build
+from rigs.default_character.skeleton import COLLECTIONS, arm_frame, mirror
 from rigs.rigmap import builtin_maps, detect_map
 from rigs.roles import REQUIRED_ROLES
-
-BLEND = REPO / "rigs" / "default_character.blend"
 
 
 def _axis(bone: bpy.types.Bone, column: int) -> tuple[float, float, float]:
@@ -194,7 +193,7 @@ class CommittedBlendTest(BlenderTestCase):
         return {"bones": bones, "vertices": len(body.data.vertices), "groups": groups}
 
     def test_matches_a_fresh_build(self):
-        """rigs/default_character.blend opens and equals a fresh build: same bones, lengths and rest matrices."""
+        """The committed character.blend opens and equals a fresh build: same bones, lengths and rest matrices."""
         bpy.ops.wm.open_mainfile(filepath=str(BLEND), load_ui=False)
         committed = self._snapshot()
         assert COMMAND in bpy.data.texts["README"].as_string()

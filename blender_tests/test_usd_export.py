@@ -23,10 +23,11 @@ import addon
 from addon import blender_compat
 from addon.core_link import discovery
 from addon.usd import export, skel_extract
+from rigs import default_character
 from sdt_core.usdskel import usd_identifier
 
-CHARACTER = REPO / "rigs" / "default_character.blend"
-ARMATURE = "SDT_Character"
+CHARACTER = default_character.BLEND
+ARMATURE = default_character.NAME
 AUDIO = FIXTURES / "speech" / "arctic" / "arctic_a0007.wav"
 FRAMES = (1, 7, 12)
 TOLERANCE = 1e-4

@@ -47,11 +47,12 @@ import addon  # noqa: E402
 from addon import blender_compat  # noqa: E402
 from addon.core_link import warm_worker  # noqa: E402
 from addon.ui import generate_operator  # noqa: E402
+from rigs import default_character  # noqa: E402
 
 RESULT = Path(sys.argv[sys.argv.index("--") + 1]) if "--" in sys.argv[:-1] else None
-CHARACTER = REPO / "rigs" / "default_character.blend"
+CHARACTER = default_character.BLEND
 SOURCE = REPO / "sdt_core" / "data" / "demo_speech.wav"
-ARMATURE = "SDT_Character"
+ARMATURE = default_character.NAME
 CLIP_S = 4.0
 FPS = 24
 START = 11

@@ -4,7 +4,7 @@
     .venv/bin/python experiments/addon_bake.py [--seconds 60] [--repeat 1]                     (bpy 5.0: in-process)
 
 Tiles ``sdt_core/data/demo_speech.wav`` (12 s, 32-bit float) into a temporary 16-bit PCM WAV of ``--seconds``,
-opens ``rigs/default_character.blend``, registers the add-on, sets the scene to 24 fps and runs
+opens ``rigs/default_character/character.blend``, registers the add-on, sets the scene to 24 fps and runs
 ``bpy.ops.sdt.generate_gestures()`` with the default model (none set: the core finds
 ``sdt_core/data/default_model.safetensors``). Times, per run:
 
@@ -48,10 +48,11 @@ from addon.bake import bridge  # noqa: E402
 from addon.core_link import launch  # noqa: E402
 from addon.ui import generate_operator  # noqa: E402
 from addon.usd import export, skel_extract  # noqa: E402
+from rigs import default_character  # noqa: E402
 
 SOURCE = REPO / "sdt_core" / "data" / "demo_speech.wav"
-CHARACTER = REPO / "rigs" / "default_character.blend"
-ARMATURE = "SDT_Character"
+CHARACTER = default_character.BLEND
+ARMATURE = default_character.NAME
 FPS = 24
 GOAL_S = 10.0
 

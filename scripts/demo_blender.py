@@ -2,10 +2,10 @@
 
     .venv/bin/python scripts/demo_blender.py OUT_DIR        (bpy 5.0 as a module; the core runs in-process)
 
-Opens rigs/default_character.blend, registers the add-on, runs "Generate from audio" with the default model on
-the bundled speech, and writes OUT_DIR/demo.blend and OUT_DIR/demo.usd (the add-on's UsdSkel writer: the skinned
-character, its skeleton and animation, and the speech, copied beside it, as a SpatialAudio prim;
-docs/export.md). Prints a JSON summary.
+Opens rigs/default_character/character.blend, registers the add-on, runs "Generate from audio" with the default model
+on the bundled speech, and writes OUT_DIR/demo.blend and OUT_DIR/demo.usd (the add-on's UsdSkel writer: the skinned
+character, its skeleton and animation, and the speech, copied beside it, as a SpatialAudio prim; docs/usd_export.md).
+Prints a JSON summary.
 """
 
 from __future__ import annotations
@@ -21,12 +21,13 @@ sys.path.insert(0, str(REPO))
 
 import addon  # noqa: E402  (after the path: the add-on package lives in the repository)
 from addon.usd import export  # noqa: E402
+from rigs import default_character  # noqa: E402
 from sdt_core.data import DEFAULT_MODEL, DEMO_SPEECH  # noqa: E402
 
 
 def main(out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "rigs" / "default_character.blend"))
+    bpy.ops.wm.open_mainfile(filepath=str(default_character.BLEND))
     if not hasattr(bpy.types.Scene, "sdt"):
         addon.register()
     scene = bpy.context.scene

@@ -3,13 +3,13 @@
     xvfb-run -s "-screen 0 1600x1000x24" blender --factory-startup --enable-event-simulate -p 0 0 1600 1000 \
         --python tools/panel_screenshot.py [-- OUT.png]
 
-Opens rigs/default_character.blend, registers the add-on, sets the audio to the bundled speech and the armature to
-SDT_Character (so the "Rig map" sub-panel shows the detected map), opens the 3D view's sidebar and switches it to
-the SDT tab. Blender 3.4 has no ``Region.active_panel_category``, so the tab is chosen the way a user would: with
+Opens rigs/default_character/character.blend, registers the add-on, sets the audio to the bundled speech and the
+armature to SDT_Character (so the "Rig map" sub-panel shows the detected map), opens the 3D view's sidebar and switches
+it to the SDT tab. Blender 3.4 has no ``Region.active_panel_category``, so the tab is chosen the way a user would: with
 simulated events (``Window.event_simulate``, which needs ``--enable-event-simulate``): Ctrl+wheel over the sidebar
-steps through the tabs and stops at the last one, SDT (add-on tabs come after the built-in ones). After a few
-redraws it saves a window screenshot (``screen.screenshot``), crops it to
-the character and the sidebar (numpy, through ``bpy.data.images``), writes the PNG and quits.
+steps through the tabs and stops at the last one, SDT (add-on tabs come after the built-in ones). After a few redraws
+it saves a window screenshot (``screen.screenshot``), crops it to the character and the sidebar (numpy, through
+``bpy.data.images``), writes the PNG and quits.
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from rigs import default_character  # noqa: E402  (after the path: rigs lives in the repository)
 
 OUT = Path(sys.argv[sys.argv.index("--") + 1]).resolve() if "--" in sys.argv[:-1] else REPO / "docs" / "panel.png"
 VIEWPORT_KEEP = 300  # pixels kept left of the viewport's centre (where the framed character stands)
@@ -40,7 +42,7 @@ def _view3d():
 def _setup() -> None:
     import addon
 
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "rigs" / "default_character.blend"))
+    bpy.ops.wm.open_mainfile(filepath=str(default_character.BLEND))
     if not hasattr(bpy.types.Scene, "sdt"):
         addon.register()
     from sdt_core.data import DEMO_SPEECH

@@ -1,13 +1,14 @@
 """Build the default character ``SDT_Character`` from nothing: armature, skinned body mesh, materials (bpy script).
 
-This script GENERATES ``rigs/default_character.blend``; do not edit that file by hand. Regenerate it with
+This script GENERATES ``rigs/default_character/character.blend``; do not edit that file by hand. Regenerate it with
 Blender 3.4, the oldest supported version, so that every later version (4.x, 5.x) can open the file:
 
-    blender -b --factory-startup --python rigs/build_default_character.py -- --out rigs/default_character.blend
+    blender -b --factory-startup --python rigs/default_character/build.py \
+        -- --out rigs/default_character/character.blend
 
-It also runs with the bpy module (``.venv/bin/python rigs/build_default_character.py --out /tmp/character.blend``),
+It also runs with the bpy module (``.venv/bin/python rigs/default_character/build.py --out character.blend``),
 but a file saved by Blender 5.0 does not open in 3.4. The geometry comes from the pure modules
-``rigs/default_skeleton.py`` (bones) and ``rigs/default_mesh.py`` (mesh and weights); docs/rigs.md describes both.
+``skeleton.py`` (bones) and ``mesh.py`` (mesh and weights) beside it; docs/rigs.md describes both.
 """
 
 from __future__ import annotations
@@ -20,18 +21,18 @@ from pathlib import Path
 import bpy
 
 if __name__ == "__main__" or not __package__:  # run as a script: make the repository's `rigs` importable
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from rigs.default_mesh import MATERIALS, MeshData, body
-from rigs.default_skeleton import COLLECTIONS, skeleton
+from rigs.default_character import BODY_NAME, NAME
+from rigs.default_character.mesh import MATERIALS, MeshData, body
+from rigs.default_character.skeleton import COLLECTIONS, skeleton
 
-NAME = "SDT_Character"
-BODY_NAME = "SDT_Character_Body"
 FORMAT_VERSION = 1
-COMMAND = "blender -b --factory-startup --python rigs/build_default_character.py -- --out rigs/default_character.blend"
+COMMAND = ("blender -b --factory-startup --python rigs/default_character/build.py "
+           "-- --out rigs/default_character/character.blend")
 README = f"""SDT default character (sdt-gestures), format version {FORMAT_VERSION}.
 
-GENERATED FILE: made by rigs/build_default_character.py; do not edit by hand. Regenerate with Blender 3.4
+GENERATED FILE: made by rigs/default_character/build.py; do not edit by hand. Regenerate with Blender 3.4
 (the oldest supported version, so that 3.4 to 5.x all open it), from the repository root:
 
     {COMMAND}
@@ -161,8 +162,8 @@ def save(path: str | Path) -> Path:
 
 
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="build_default_character.py", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", required=True, help="the .blend file to write, e.g. rigs/default_character.blend")
+    parser = argparse.ArgumentParser(prog="rigs/default_character/build.py", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, help="the .blend file to write, e.g. character.blend")
     args = parser.parse_args(argv)
     start = time.perf_counter()
     bpy.ops.wm.read_factory_settings(use_empty=True)

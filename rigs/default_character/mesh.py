@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Final
 
-from .default_skeleton import BoneSpec, Vec, add, arm_frame, bones_by_name, cross, dot, mirror, norm, scale, sub
+from .skeleton import BoneSpec, Vec, add, arm_frame, bones_by_name, cross, dot, mirror, norm, scale, sub
 
 # Material name -> viewport colour (RGBA).
 MATERIALS: Final = {

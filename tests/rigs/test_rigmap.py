@@ -7,8 +7,8 @@ import sys
 import pytest
 
 from rigs import roles
-from rigs.default_mesh import body
-from rigs.default_skeleton import HEIGHT, skeleton
+from rigs.default_character.mesh import body
+from rigs.default_character.skeleton import HEIGHT, skeleton
 from rigs.names import Side, guess_roles, split_name, strip_prefix
 from rigs.rigmap import (
     HEURISTIC,
@@ -398,7 +398,7 @@ def test_missing_file_is_reported(tmp_path):
         load_map(tmp_path / "absent.json")
 
 
-# ---- the default character's data (what build_default_character.py turns into Blender objects) -------------------
+# ---- the default character's data (what default_character/build.py turns into Blender objects) -------------------
 
 def test_default_skeleton_is_well_formed():
     """Bones are unique, parents come before children, no bone is degenerate, and the head tops out at 1.75 m."""
@@ -421,7 +421,8 @@ def test_default_mesh_weights_are_complete():
 
 def test_rigs_imports_without_bpy():
     """Importing the pure rigs modules in a fresh interpreter loads neither bpy, mathutils nor numpy."""
-    code = ("import sys\nimport rigs.roles, rigs.names, rigs.rigmap, rigs.default_skeleton, rigs.default_mesh\n"
+    code = ("import sys\nimport rigs.roles, rigs.names, rigs.rigmap, rigs.default_character\n"
+            "import rigs.default_character.skeleton, rigs.default_character.mesh\n"
             "sys.exit(1 if {'bpy', 'mathutils', 'numpy', 'torch'} & set(sys.modules) else 0)")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
     assert result.returncode == 0, result.stderr

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from addon.core_link import launch
-from rigs.default_skeleton import bones_by_name
+from rigs.default_character.skeleton import bones_by_name
 from sdt_core.formats.take_file import load_take
 from sdt_core.inference.template_choice import TemplateChoice
 from sdt_core.lifting import RigMeasurements, load_lifted

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdMedia, UsdSkel, UsdUtils
 
-from rigs.default_mesh import body
-from rigs.default_skeleton import skeleton
+from rigs.default_character.mesh import body
+from rigs.default_character.skeleton import skeleton
 from sdt_core.cli.commands import main as cli_main
 from sdt_core.errors import SdtError
 from sdt_core.usdskel import SkelMesh, SkelScene, joint_paths, usd_identifier, writer
