@@ -1,8 +1,8 @@
 """``sdt demo``: the main job on the embedded default, end to end, with a printed summary of what it wrote.
 
 Steps here: bundled speech -> the shipped default model -> take (.npz and .json, ``generate_file``) -> 2-D preview
-video with the speech. The Blender half (the default character animated, .blend, .usd) is
-``scripts/demo_blender.py``, run after this by ``scripts/demo.sh``: sdt_core never imports bpy.
+video with the speech. The Blender half (the default character animated, .blend, .usd) is the add-on's headless
+batch (``addon/batch.py``), run after this by ``scripts/demo.sh``: sdt_core never imports bpy.
 """
 
 from __future__ import annotations
@@ -30,6 +30,6 @@ def run_demo(out: Path, seed: int = 0) -> dict:
     summary = {"audio": str(DEMO_SPEECH), "model": str(made.model.path), "model_id": take.model_id,
                "frames": take.num_frames, "fps": take.fps, "template": take.template_info,
                "take_npz": str(made.path), "take_json": str(js), "preview_video": str(video),
-               "next": "scripts/demo_blender.py animates the default character from this speech (.blend, .usd)"}
+               "next": "addon/batch.py (run by scripts/demo.sh) animates the default character (.blend, .usd)"}
     print(json.dumps(summary, indent=2))
     return summary
