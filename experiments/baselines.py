@@ -30,6 +30,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+FIXTURES = Path(__file__).resolve().parents[2] / "shared" / "fixtures"  # the LibriSpeech fixtures beside the repo
 MODELS = ("none", "bp", "sdt-vae", "s2g", "abd", "moglow")  # the table's rows; the VAE trains first
 LABELS = {"none": "plain regression", "bp": "SDT template-BP", "sdt-vae": "SDT template-VAE",
           "s2g": "Speech2Gesture", "abd": "Audio to Body Dynamics", "moglow": "MoGlow"}
@@ -52,8 +53,8 @@ def build_data(work: Path, stride: int, reader_step: int) -> Path:
 
     raw, data = work / "raw", work / "data"
     if not (raw / "styles.json").is_file():
-        readers = sorted({Path(f).name.split("-")[0] for f in default_speech_files()})
-        build_benchmark(raw, seed=0, speakers=readers[::reader_step], progress=True)
+        readers = sorted({Path(f).name.split("-")[0] for f in default_speech_files(FIXTURES)})
+        build_benchmark(raw, seed=0, fixtures_root=FIXTURES, speakers=readers[::reader_step], progress=True)
     if not (data / "benchmark" / "stats.json").is_file():
         idle = -(-65 // stride)  # enough clips left out that train and dev share no frame (> 64 frames)
         sdt("prepare", str(raw), "--root", str(data), "--speaker", "benchmark", "--stride", str(stride),

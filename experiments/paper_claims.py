@@ -26,16 +26,17 @@ def sh(*args: str) -> None:
     subprocess.run([sys.executable, "-m", "sdt_core", *args], check=True)
 
 
-def build(work: Path) -> None:
+def build(work: Path, fixtures: Path) -> None:
     from sdt_core.synthetic.build import build_benchmark, default_speech_files
 
-    files = default_speech_files()
+    files = default_speech_files(fixtures)
     readers = sorted({Path(f).name.split("-")[0] for f in files})
     main = [r for r in readers if r not in HELD_OUT]
     if not (work / "raw_main" / "styles.json").is_file():
-        build_benchmark(work / "raw_main", seed=0, speakers=main, progress=True)
+        build_benchmark(work / "raw_main", seed=0, fixtures_root=fixtures, speakers=main, progress=True)
     if not (work / "raw_heldout" / "styles.json").is_file():
-        build_benchmark(work / "raw_heldout", seed=1, speakers=list(HELD_OUT), progress=True)
+        build_benchmark(work / "raw_heldout", seed=1, fixtures_root=fixtures, speakers=list(HELD_OUT),
+                        progress=True)
 
 
 def prepare(work: Path, stride: int) -> None:
@@ -64,6 +65,8 @@ def train_all(work: Path, epochs: int, channels: int, lr: float) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("work", type=Path)
+    parser.add_argument("--fixtures", type=Path, default=Path(__file__).resolve().parents[2] / "shared" / "fixtures",
+                        help="the LibriSpeech fixtures (default: ../shared/fixtures beside the repository)")
     parser.add_argument("--epochs", type=int, default=10)
     parser.add_argument("--channels", type=int, default=64)
     parser.add_argument("--stride", type=int, default=10)
@@ -72,7 +75,7 @@ def main() -> None:
     args = parser.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     if args.stage in ("all", "data", "train"):
-        build(args.work)
+        build(args.work, args.fixtures)
         prepare(args.work, args.stride)
     if args.stage in ("all", "train"):
         train_all(args.work, args.epochs, args.channels, args.lr)

@@ -1,8 +1,10 @@
-"""The layers (docs/architecture.md): sdt_core never imports bpy or mathutils, and every import between two
-folders of sdt_core, rigs and addon points down the layers or is one of the few sideways arrows listed here."""
+"""The layers (docs/architecture.md): sdt_core never imports bpy or mathutils, every import between two folders of
+sdt_core, rigs and addon points down the layers or is one of the few sideways arrows listed here, and the product
+never looks for files in ../shared (which users do not have)."""
 
 from __future__ import annotations
 
+import ast
 import subprocess
 import sys
 
@@ -104,3 +106,16 @@ def test_sdt_core_imports_without_bpy():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
     assert result.returncode == 0, result.stderr + result.stdout
     assert len(modules) > 10
+
+
+def test_the_product_never_looks_in_shared():
+    """No module of sdt_core, rigs or addon builds a path into the project's ``../shared`` folder: data it needs is
+    shipped (sdt_core/data, rigs) or named by the caller (the benchmark build's ``--fixtures``)."""
+    found = []
+    for package in ("sdt_core", "rigs", "addon"):
+        for path in (REPO / package).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.Constant) and isinstance(node.value, str) and (
+                        node.value == "shared" or node.value.startswith(("../shared", "..\\shared"))):
+                    found.append(f"{path.relative_to(REPO)}:{node.lineno}: {node.value!r}")
+    assert not found, "\n".join(found)

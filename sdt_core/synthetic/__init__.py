@@ -4,7 +4,7 @@
 * :mod:`.speaker`: an upper-body speaker around a real mean pose, moved by the prosody and a hidden per-segment
   :class:`~.speaker.Style`; OpenPose-137 keypoints in 1280x720 pixels.
 * :mod:`.build`: LibriSpeech utterances -> raw videos (``<id>.npz`` keypoints + ``<id>.wav`` speech) for the
-  prepare step; ``python -m sdt_core.synthetic.build OUT_DIR`` builds the whole benchmark.
+  prepare step; ``python -m sdt_core.synthetic.build OUT_DIR --fixtures DIR`` builds the whole benchmark.
 
 The generative model is described in ``docs/benchmark_dataset.md``.
 """
@@ -17,7 +17,7 @@ from typing import Any
 # Names are loaded on first use, so that ``python -m sdt_core.synthetic.build`` does not import the module twice.
 _EXPORTS = {
     "build": ("ATTRIBUTION_CREDIT", "BenchmarkBuild", "RawVideo", "VideoPlan", "VideoRecord", "build_benchmark",
-              "default_fixtures_root", "default_speech_files", "plan_videos", "read_raw_video", "render_video"),
+              "default_speech_files", "plan_videos", "read_raw_video", "render_video"),
     "prosody": ("Prosody", "extract_prosody", "frame_bounds", "num_frames", "yin"),
     "speaker": ("HANDS", "REST_POSES", "SpeakerRig", "Style", "StyleSegment", "SyntheticTake", "default_rig",
                 "sample_style", "synthesize_pose", "synthesize_speaker"),

@@ -10,8 +10,8 @@ Output folder layout (every file written atomically; the same seed and inputs gi
 * ``<video_id>.wav``: the joined speech, 16 kHz mono PCM_16, ``N = floor(samples · 15 / 16000)``;
 * ``styles.json``: every video's labels and the build settings; ``ATTRIBUTION.md``: the LibriSpeech credit.
 
-See ``docs/benchmark_dataset.md`` for the generative model. Nothing is downloaded: the speech comes from the
-shared fixtures (``<repo>/../shared/fixtures`` by default).
+See ``docs/benchmark_dataset.md`` for the generative model. Nothing is downloaded: the speech comes from a fixtures
+folder the caller names (``--fixtures``; in this project the shared fixtures, ``../shared/fixtures``).
 """
 
 from __future__ import annotations
@@ -51,18 +51,13 @@ GAP_NOISE_RMS: Final = 3e-4  # about -70 dBFS of white noise in the pauses betwe
 _ZIP_DATE: Final = (1980, 1, 1, 0, 0, 0)
 
 
-def default_fixtures_root() -> Path:
-    """``<repo>/../shared/fixtures``: the shared test fixtures beside the repository."""
-    return Path(__file__).resolve().parents[3] / "shared" / "fixtures"
-
-
-def default_speech_files(fixtures_root: str | Path | None = None) -> list[Path]:
-    """The LibriSpeech FLACs of the fixtures: test-other (``<speaker>/`` subfolders), then train-clean-100 (flat).
+def default_speech_files(fixtures_root: str | Path) -> list[Path]:
+    """The LibriSpeech FLACs under ``fixtures_root``: test-other (``<speaker>/`` subfolders), then train-clean-100
+    (flat), in ``speech/librispeech/``.
 
     Sorted by path within each subset; 351 files in the shared fixtures.
     """
-    root = Path(fixtures_root) if fixtures_root is not None else default_fixtures_root()
-    lib = root / "speech" / "librispeech"
+    lib = Path(fixtures_root) / "speech" / "librispeech"
     test_other, train_clean = (lib / name for name in LIBRISPEECH_SUBSETS)
     files = sorted(test_other.glob("*/*.flac")) + sorted(train_clean.glob("*.flac"))
     if not files:
@@ -388,19 +383,20 @@ def _attribution(videos: Sequence[VideoRecord]) -> str:
 
 
 def build_benchmark(out_raw_dir: str | Path, speech_files: Iterable[str | Path] | None = None, seed: int = 0, *,
-                    speakers: Iterable[str | int] | None = None, fixtures_root: str | Path | None = None,
+                    fixtures_root: str | Path, speakers: Iterable[str | int] | None = None,
                     min_video_seconds: float = 45.0, max_video_seconds: float = 150.0,
                     pool_short_speakers: bool = True, min_segment_seconds: float = 20.0,
                     max_segment_seconds: float = 40.0, pause_seconds: tuple[float, float] = (0.35, 0.9),
                     rig: SpeakerRig | None = None, progress: bool = False) -> BenchmarkBuild:
     """Write the benchmark's raw videos into ``out_raw_dir`` (see the module docstring for the format).
 
-    ``speech_files`` default to :func:`default_speech_files` of ``fixtures_root``; ``speakers`` keeps only those
+    ``speech_files`` default to :func:`default_speech_files` of ``fixtures_root`` (the source paths recorded in the
+    files are relative to it); ``speakers`` keeps only those
     LibriSpeech readers. Files of videos listed in an earlier ``styles.json`` of the folder but not built now are
     removed; other files are left alone.
     """
     start = time.perf_counter()
-    root = Path(fixtures_root) if fixtures_root is not None else default_fixtures_root()
+    root = Path(fixtures_root)
     files = list(speech_files) if speech_files is not None else default_speech_files(root)
     plans = plan_videos(files, speakers=speakers, min_video_seconds=min_video_seconds,
                         max_video_seconds=max_video_seconds, pool_short_speakers=pool_short_speakers)
@@ -472,11 +468,12 @@ def read_raw_video(path: str | Path) -> RawVideo:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m sdt_core.synthetic.build OUT_DIR [--seed S] [--speakers ID ...]``."""
+    """``python -m sdt_core.synthetic.build OUT_DIR --fixtures DIR [--seed S] [--speakers ID ...]``."""
     ap = argparse.ArgumentParser(prog="python -m sdt_core.synthetic.build", description=__doc__.splitlines()[0])
     ap.add_argument("out_dir", type=Path)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--fixtures", type=Path, default=None, help="fixtures root (default: <repo>/../shared/fixtures)")
+    ap.add_argument("--fixtures", type=Path, required=True,
+                    help="folder holding speech/librispeech/ (here: ../shared/fixtures)")
     ap.add_argument("--speakers", nargs="*", default=None, help="LibriSpeech reader ids to keep")
     ap.add_argument("--min-video-seconds", type=float, default=45.0)
     ap.add_argument("--max-video-seconds", type=float, default=150.0)
