@@ -14,7 +14,7 @@ from tests.test_import_graph import _imports, _module_name
 # Bottom first; a folder may import the folders of the tiers below its own. "" is the package's own __init__.
 CORE_TIERS = (
     {"errors"},  # the error family
-    {"", "keypoints", "data"},  # base: the version, the keypoint schema, the shipped files
+    {"", "keypoints", "data", "file_hash"},  # base: the version, the keypoint schema, the shipped files, hashing
     {"audio", "models"},  # the model and its front-end
     {"formats"},  # files
     {"inference", "lifting", "usdskel", "dataset", "video", "synthetic", "render", "evaluation", "training"},  # tasks

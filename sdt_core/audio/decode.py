@@ -9,7 +9,6 @@ with the input raises :class:`~sdt_core.errors.AudioError` naming the file (or "
 
 from __future__ import annotations
 
-import hashlib
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -20,6 +19,7 @@ import soundfile as sf
 import soxr
 
 from ..errors import AudioError
+from ..file_hash import file_sha256
 from .rate import SAMPLE_RATE
 
 __all__ = ["SAMPLE_RATE", "AudioInfo", "audio_sha256", "decode_array", "load_audio", "probe_audio", "stream_audio",
@@ -155,13 +155,7 @@ def load_audio(path: str | Path, *, block_seconds: float = 30.0, min_seconds: fl
     return np.concatenate(pieces) if pieces else np.zeros(0, dtype=np.float32)
 
 
-def audio_sha256(path: str | Path) -> str:
-    """Hex SHA-256 of the file's bytes, read 1 MiB at a time."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        while chunk := f.read(1 << 20):
-            digest.update(chunk)
-    return digest.hexdigest()
+audio_sha256 = file_sha256  # a take's record of its speech file: the hex SHA-256 of the file's bytes
 
 
 def decode_array(samples: np.ndarray, sample_rate: int) -> np.ndarray:

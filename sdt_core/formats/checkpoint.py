@@ -6,7 +6,6 @@ strings (``format``, ``format_version``, ``config``). The model is rebuilt from 
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +14,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save
 
 from ..errors import CheckpointError, ConfigError
+from ..file_hash import file_sha256
 from ..models.config import ModelConfig
 from ..models.registry import model_from_config
 from ..models.sdt import SDTModel
@@ -108,11 +108,7 @@ def load_model(path: str | Path) -> SDTModel:
 def model_id(path: str | Path) -> str:
     """A stable identifier of a model file: ``<name>-<first 12 hex of the file's sha256>``."""
     header = read_header(path)
-    digest = hashlib.sha256()
-    with header.path.open("rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            digest.update(chunk)
-    return f"{header.config.name}-{digest.hexdigest()[:12]}"
+    return f"{header.config.name}-{file_sha256(header.path)[:12]}"
 
 
 def load_any(path: str | Path, *, vae: str | Path | None = None) -> SDTModel:

@@ -8,7 +8,6 @@ anything is allocated, so a truncated or hostile file is an error that names it,
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 from dataclasses import dataclass
@@ -17,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CheckpointError, ConfigError
+from ..file_hash import file_sha256
 from ..models.config import ModelConfig
 
 FORMAT_NAME = "sdt-gestures-model"  # as sdt_core.formats.checkpoint writes it (checked by the tests)
@@ -160,8 +160,4 @@ def open_model_file(path: str | Path) -> ModelFile:
 def model_id(path: str | Path) -> str:
     """``<name>-<first 12 hex of the file's sha256>``, as ``sdt_core.formats.checkpoint.model_id`` gives."""
     model = open_model_file(path)
-    digest = hashlib.sha256()
-    with model.path.open("rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            digest.update(chunk)
-    return f"{model.config.name}-{digest.hexdigest()[:12]}"
+    return f"{model.config.name}-{file_sha256(model.path)[:12]}"

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..audio.rate import SAMPLE_RATE as MODEL_SAMPLE_RATE
 from ..errors import AudioError
+from ..file_hash import file_sha256
 from .resample import resample
 from .wav import read_layout, read_samples
 
@@ -148,12 +149,4 @@ def read_speech(path: str | Path, *, backend: Backend = "auto", min_seconds: flo
     return _READERS[backend](path, min_seconds, max_seconds)
 
 
-def audio_sha256(path: str | Path) -> str:
-    """Hex SHA-256 of the file's bytes (as ``sdt_core.audio.decode.audio_sha256``)."""
-    import hashlib
-
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        while chunk := f.read(1 << 20):
-            digest.update(chunk)
-    return digest.hexdigest()
+audio_sha256 = file_sha256  # the same record as the torch path's (``sdt_core.audio.decode.audio_sha256``)
