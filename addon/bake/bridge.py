@@ -1,4 +1,4 @@
-"""The only place numpy arrays meet bpy: measure a rig's rest pose, and bake a lifted take onto it.
+"""Measure a rig's rest pose and bake a lifted take onto it: the entry of ``bake/``, where numpy meets bpy.
 
 ``measure_rig`` reads rest-pose bone heads (armature space) into ``RigMeasurements``. ``apply_lifted`` drives the
 arms with temporary IK (empties for the wrist targets and elbow poles, keyed in bulk), keys the trunk lean, neck,
