@@ -1,4 +1,4 @@
-"""rigs/ without Blender: roles, rig-map files and their validation, name parsing, detection, the default character."""
+"""rigs/rigmap.py without Blender: rig-map files and their validation, the built-in maps, detection."""
 
 import json
 import subprocess
@@ -7,9 +7,6 @@ import sys
 import pytest
 
 from rigs import roles
-from rigs.default_character.mesh import body
-from rigs.default_character.skeleton import HEIGHT, skeleton
-from rigs.names import Side, guess_roles, split_name, strip_prefix
 from rigs.rigmap import (
     HEURISTIC,
     MAPS_DIR,
@@ -48,31 +45,6 @@ def write_map(tmp_path, data, name="mine.json"):
 def minimal(**extra):
     bones = {role: f"bone_{i}" for i, role in enumerate(sorted(roles.REQUIRED_ROLES))}
     return {"format": "sdt-rigmap", "version": 1, "name": "mine", "bones": bones, **extra}
-
-
-# ---- roles -------------------------------------------------------------------------------------------------------
-
-def test_roles_are_unique_and_grouped():
-    """Every role appears in exactly one body part, 30 of them are finger joints, and required roles are real roles."""
-    assert len(roles.ROLES) == len(roles.ROLE_SET) == 52
-    assert len(roles.FINGERS_L) == len(roles.FINGERS_R) == 15
-    assert roles.REQUIRED_ROLES <= roles.ROLE_SET
-    assert {roles.part_of(r) for r in roles.FINGERS_R} == {"fingers.R"}
-    assert set(roles.OPTIONAL_ROLES) | roles.REQUIRED_ROLES == roles.ROLE_SET
-
-
-def test_role_sides_mirror():
-    """Sided roles mirror L <-> R and midline roles have no side."""
-    assert roles.mirrored("thumb.02.L") == "thumb.02.R"
-    assert roles.mirrored("jaw") == "jaw"
-    assert [roles.side_of(r) for r in ("hand.R", "eye.L", "chest")] == ["R", "L", None]
-
-
-def test_missing_required_names_alternatives():
-    """A mapping without spine and chest reports 'spine or chest'; one side's hand missing reports that hand."""
-    mapped = set(roles.REQUIRED_ROLES) - {"spine", "chest", "hand.R"}
-    assert roles.missing_required(mapped) == ("spine or chest", "hand.R")
-    assert roles.missing_required(roles.REQUIRED_ROLES - {"spine"}) == ()
 
 
 # ---- built-in maps -----------------------------------------------------------------------------------------------
@@ -238,37 +210,6 @@ def test_match_map_resolves_a_chosen_map():
     assert detection.name == "genea_geneva" and detection.fit == 1.0
 
 
-# ---- names -------------------------------------------------------------------------------------------------------
-
-@pytest.mark.parametrize(("name", "words", "number", "side"), [
-    ("mixamorig:LeftHandIndex2", {"index"}, 2, Side.LEFT),
-    ("b_r_forearm", {"forearm"}, None, Side.RIGHT),
-    ("DEF-upper_arm.L.001", {"upper", "arm"}, 1, Side.LEFT),
-    ("Skeleton_arm_joint_R__3_", {"arm"}, 3, Side.RIGHT),
-    ("BVH:b_spine3", {"spine"}, 3, Side.MID),
-    ("brow.B.L", {"brow", "b"}, None, Side.LEFT),
-])
-def test_split_name(name, words, number, side):
-    """Bone names split into anatomy words, a trailing number and a side, whatever the naming convention."""
-    parsed = split_name(name)
-    assert (set(parsed.words), parsed.number, parsed.side) == (words, number, side)
-
-
-def test_strip_prefix_ranks_deform_bones_first():
-    """Namespaces and rig prefixes are stripped; DEF- ranks before ORG- and MCH- when both reduce to one name."""
-    assert strip_prefix("mixamorig:Hips") == ("Hips", 2)
-    assert strip_prefix("DEF-hand.L")[1] < strip_prefix("ORG-hand.L")[1] < strip_prefix("MCH-hand.L")[1]
-    assert strip_prefix("hand.L") == ("hand.L", 0)
-
-
-def test_guess_roles_handles_numbered_finger_chains():
-    """GENEA's thumb0-3 drops the leading carpal; Mixamo's Index1-4 drops the trailing tip."""
-    guessed = guess_roles(fixture_names("genea_geneva_final"))
-    assert [guessed[f"thumb.0{j}.L"] for j in (1, 2, 3)] == ["b_l_thumb1", "b_l_thumb2", "b_l_thumb3"]
-    mixamo = [f"mixamorig:LeftHandIndex{i}" for i in (1, 2, 3, 4)]
-    assert [guess_roles(mixamo)[f"index.0{j}.L"] for j in (1, 2, 3)] == mixamo[:3]
-
-
 # ---- map validation errors ---------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize(("content", "problem"), [
@@ -396,27 +337,6 @@ def test_missing_file_is_reported(tmp_path):
     """A path that does not exist raises RigMapError naming it."""
     with pytest.raises(RigMapError, match=r"absent.json: cannot be read"):
         load_map(tmp_path / "absent.json")
-
-
-# ---- the default character's data (what default_character/build.py turns into Blender objects) -------------------
-
-def test_default_skeleton_is_well_formed():
-    """Bones are unique, parents come before children, no bone is degenerate, and the head tops out at 1.75 m."""
-    seen = set()
-    for bone in skeleton():
-        assert bone.name not in seen and (bone.parent is None or bone.parent in seen)
-        assert bone.length > 0.005
-        seen.add(bone.name)
-    assert set(builtin_maps()["default"].bones.values()) <= seen
-    assert max(b.tail[2] for b in skeleton()) == HEIGHT
-
-
-def test_default_mesh_weights_are_complete():
-    """Every body vertex carries 1-3 weights of real bones summing to 1, and faces index existing vertices."""
-    mesh, names = body(), {b.name for b in skeleton()}
-    assert len(mesh.weights) == len(mesh.verts) and len(mesh.materials) == len(mesh.faces)
-    assert all(1 <= len(w) <= 3 and abs(sum(w.values()) - 1) < 1e-5 and set(w) <= names for w in mesh.weights)
-    assert max(i for face in mesh.faces for i in face) < len(mesh.verts)
 
 
 def test_rigs_imports_without_bpy():
