@@ -43,6 +43,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from sdt_core.audio.decode import load_audio  # noqa: E402
+from sdt_core.audio.rate import SAMPLE_RATE  # noqa: E402
 from sdt_core.data import DEFAULT_MODEL, DEMO_SPEECH  # noqa: E402
 
 # Runs in the child (bpy 5.0 module, or the Blender 3.4 binary): the numpy engine's timings as one JSON line.
@@ -82,11 +83,11 @@ print("RESULT " + json.dumps(out), flush=True)
 def speech_files(seconds: float, folder: Path) -> list[Path]:
     """The demo speech tiled to ``seconds``, as 16-bit PCM WAVs at 16 and 44.1 kHz."""
     demo = load_audio(DEMO_SPEECH)
-    n = int(seconds * 16000)
+    n = int(seconds * SAMPLE_RATE)
     wave = np.tile(demo, n // demo.size + 1)[:n]
     files = [folder / f"speech_{seconds:g}s_16k.wav", folder / f"speech_{seconds:g}s_44k.wav"]
-    sf.write(files[0], wave, 16000, subtype="PCM_16")
-    sf.write(files[1], soxr.resample(wave, 16000, 44100, quality="HQ"), 44100, subtype="PCM_16")
+    sf.write(files[0], wave, SAMPLE_RATE, subtype="PCM_16")
+    sf.write(files[1], soxr.resample(wave, SAMPLE_RATE, 44100, quality="HQ"), 44100, subtype="PCM_16")
     return files
 
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from ..errors import ConfigError
+from ..keypoints import NUM_POINTS
 
 
 @dataclass(frozen=True)
@@ -52,7 +53,7 @@ class AudioBodyDynamicsConfig:
     hidden: int = 800  # LSTM units per part (the original: 200)
     layers: int = 1  # stacked LSTM layers per part
     delay: int = 6  # frames the output lags the audio (0.4 s at 15 fps)
-    num_points: int = 121
+    num_points: int = NUM_POINTS  # the 121-point layout of keypoints.py
 
     def __post_init__(self) -> None:
         for name in ("mfcc", "hidden", "layers"):
@@ -60,7 +61,7 @@ class AudioBodyDynamicsConfig:
                 raise ConfigError(f"audio-body-dynamics {name} must be at least 1, got {getattr(self, name)}")
         if self.delay < 0:
             raise ConfigError(f"audio-body-dynamics delay must be 0 or more frames, got {self.delay}")
-        if self.num_points != 121:
+        if self.num_points != NUM_POINTS:
             raise ConfigError(f"audio-body-dynamics predicts the 121-point layout, got num_points={self.num_points}")
 
 
@@ -76,7 +77,7 @@ class MoGlowConfig:
     cond_dim: int = 256  # the condition's shared projection
     temperature: float = 1.0  # default τ of the sampling noise
     pose_dropout: float = 0.1  # share of training frames whose pose context is zeroed (MoGlow's data dropout)
-    num_points: int = 121
+    num_points: int = NUM_POINTS  # the 121-point layout of keypoints.py
     n_mels: int = 80
 
     def __post_init__(self) -> None:
@@ -90,7 +91,7 @@ class MoGlowConfig:
             raise ConfigError(f"moglow temperature must be positive, got {self.temperature}")
         if not 0 <= self.pose_dropout < 1:
             raise ConfigError(f"moglow pose_dropout must be within [0, 1), got {self.pose_dropout}")
-        if self.num_points != 121:
+        if self.num_points != NUM_POINTS:
             raise ConfigError(f"moglow predicts the 121-point layout, got num_points={self.num_points}")
 
     @property

@@ -12,6 +12,7 @@ from typing import Any, Literal
 
 from ..audio.rate import SAMPLE_RATE
 from ..errors import ConfigError
+from ..keypoints import NUM_POINTS
 from .baseline_configs import FAMILY_CONFIGS
 
 
@@ -35,7 +36,7 @@ class GeneratorConfig:
 
     template_dim: int = 32  # C; 0 means no template input (plain regression)
     channels: int = 256
-    num_points: int = 121
+    num_points: int = NUM_POINTS  # the 121-point layout of keypoints.py
     norm: Literal["in", "bn"] = "in"
     leaky_slope: float = 0.2
 
@@ -46,7 +47,7 @@ class VAEConfig:
 
     code_dim: int = 32
     channels: int = 256
-    num_points: int = 121
+    num_points: int = NUM_POINTS  # the 121-point layout of keypoints.py
     clip_frames: int = 64  # the decoder always produces this many frames
     norm: Literal["bn", "in"] = "bn"
     leaky_slope: float = 0.2
