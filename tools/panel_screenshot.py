@@ -15,14 +15,14 @@ it saves a window screenshot (``screen.screenshot``), crops it to the character 
 from __future__ import annotations
 
 import sys
-import tempfile
 from pathlib import Path
 
 import bpy  # noqa: TID251 (runs inside Blender)
-import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+sys.path[:0] = [str(REPO), str(REPO / "tools")]
+
+from window_shot import run_steps, save_crop  # noqa: E402  (tools/, beside this script)
 
 from rigs import default_character  # noqa: E402  (after the path: rigs lives in the repository)
 
@@ -80,46 +80,12 @@ def _steps():
         area.tag_redraw()
         yield
     window, area, region, main = _view3d()
-    shot = Path(tempfile.mkdtemp(prefix="sdt_shot_")) / "window.png"
-    with bpy.context.temp_override(window=window, screen=window.screen, area=area):
-        bpy.ops.screen.screenshot(filepath=str(shot))
-    _crop(shot, area, region)
+    x0 = area.x + area.width // 2 - VIEWPORT_KEEP  # the character and the sidebar
+    save_crop(window, area, (max(x0, area.x), region.x + region.width, area.y, area.y + area.height), OUT, "sdt_panel")
     print(f"wrote {OUT}")
     bpy.ops.wm.quit_blender()
     yield
 
 
-def _crop(shot: Path, area, region) -> None:
-    image = bpy.data.images.load(str(shot))
-    w, h = image.size
-    px = np.empty(w * h * 4, dtype=np.float32)
-    image.pixels.foreach_get(px)
-    px = px.reshape(h, w, 4)  # rows bottom-up, window coordinates
-    x0 = max(area.x + area.width // 2 - VIEWPORT_KEEP, area.x)
-    x1 = min(region.x + region.width, w)
-    y0, y1 = max(area.y, 0), min(area.y + area.height, h)
-    crop = np.ascontiguousarray(px[y0:y1, x0:x1])
-    out = bpy.data.images.new("sdt_panel", width=x1 - x0, height=y1 - y0, alpha=False)
-    out.pixels.foreach_set(crop.ravel())
-    out.filepath_raw = str(OUT)
-    out.file_format = "PNG"
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    out.save()
-
-
-_STEPS = None
-
-
-def _tick():
-    global _STEPS
-    if _STEPS is None:
-        _STEPS = _steps()
-    try:
-        next(_STEPS)
-    except StopIteration:
-        return None
-    return STEP_S
-
-
 _setup()
-bpy.app.timers.register(_tick, first_interval=1.0, persistent=True)
+run_steps(_steps, STEP_S)

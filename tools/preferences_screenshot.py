@@ -11,12 +11,13 @@ that area, and quits. Started without the project's environment, so it shows wha
 from __future__ import annotations
 
 import sys
-import tempfile
 from pathlib import Path
 
 import addon_utils
 import bpy  # noqa: TID251 (runs inside Blender)
-import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from window_shot import run_steps, save_crop
 
 ZIP, OUT = (Path(p).resolve() for p in sys.argv[sys.argv.index("--") + 1 :])
 MODULE = "sdt_gestures"
@@ -46,44 +47,10 @@ def _steps():
         area.tag_redraw()
         yield
     window, area = _area()
-    shot = Path(tempfile.mkdtemp(prefix="sdt_shot_")) / "window.png"
-    with bpy.context.temp_override(window=window, screen=window.screen, area=area):
-        bpy.ops.screen.screenshot(filepath=str(shot))
-    _crop(shot, area)
+    save_crop(window, area, (area.x, area.x + area.width, area.y, area.y + area.height), OUT, "sdt_preferences")
     print(f"wrote {OUT}")
     bpy.ops.wm.quit_blender()
     yield
 
 
-def _crop(shot: Path, area) -> None:
-    image = bpy.data.images.load(str(shot))
-    w, h = image.size
-    px = np.empty(w * h * 4, dtype=np.float32)
-    image.pixels.foreach_get(px)
-    px = px.reshape(h, w, 4)  # rows bottom-up, window coordinates
-    x0, x1 = max(area.x, 0), min(area.x + area.width, w)
-    y0, y1 = max(area.y, 0), min(area.y + area.height, h)
-    crop = np.ascontiguousarray(px[y0:y1, x0:x1])
-    out = bpy.data.images.new("sdt_preferences", width=x1 - x0, height=y1 - y0, alpha=False)
-    out.pixels.foreach_set(crop.ravel())
-    out.filepath_raw = str(OUT)
-    out.file_format = "PNG"
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    out.save()
-
-
-_STEPS = None
-
-
-def _tick():
-    global _STEPS
-    if _STEPS is None:
-        _STEPS = _steps()
-    try:
-        next(_STEPS)
-    except StopIteration:
-        return None
-    return STEP_S
-
-
-bpy.app.timers.register(_tick, first_interval=1.0, persistent=True)
+run_steps(_steps, STEP_S)
