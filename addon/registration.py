@@ -6,7 +6,7 @@ import logging
 
 import bpy
 
-from .ui import export_usd_operator, generate_operator, panels, preferences, properties
+from .ui import export_usd_operator, generate_operator, panels, preferences, preview_operator, properties
 
 CLASSES = (
     preferences.SDT_AddonPreferences,
@@ -14,8 +14,11 @@ CLASSES = (
     properties.SDT_SceneSettings,
     generate_operator.SDT_OT_generate_gestures,
     export_usd_operator.SDT_OT_export_usd,
+    preview_operator.SDT_OT_preview_2d,
+    preview_operator.SDT_OT_open_preview,
     panels.SDT_PT_generate,
     panels.SDT_PT_rig,
+    preview_operator.SDT_PT_preview,
 )
 
 

@@ -21,7 +21,16 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from sdt_core.worker.protocol import Failure, GenerateRequest, Progress, Request, Result, UsdRequest, write_request
+from sdt_core.worker.protocol import (
+    Failure,
+    GenerateRequest,
+    PreviewRequest,
+    Progress,
+    Request,
+    Result,
+    UsdRequest,
+    write_request,
+)
 
 from . import warm_worker
 from .discovery import ENV_PYTHON, find_core_python
@@ -59,6 +68,18 @@ def usd_in_process_available() -> bool:
     try:
         import_pxr()
     except SdtError:
+        return False
+    return True
+
+
+def preview_in_process_available() -> bool:
+    """True when this Python can also write videos (PyAV) and draw them (OpenCV): the 2-D preview runs here."""
+    if not in_process_available():
+        return False
+    try:
+        import av  # noqa: F401
+        import cv2  # noqa: F401
+    except ImportError:
         return False
     return True
 
@@ -102,6 +123,20 @@ def start(request: GenerateRequest, work_dir: Path, python_preference: str = "")
     if choice.kind == WORKER:
         return start_worker(request, choice.python, work_dir / "request.json")
     return start_numpy(request)
+
+
+def start_preview(request: PreviewRequest, work_dir: Path, python_preference: str = "") -> Job:
+    """Write a take's 2-D preview: here when this Python has the core, PyAV and OpenCV, else in the core's Python.
+
+    The numpy engine cannot: the preview needs PyAV and OpenCV, which only the core's environment has.
+    """
+    if preview_in_process_available():
+        return start_in_process(request)
+    try:
+        python = find_core_python(python_preference)
+    except RunnerError as exc:
+        raise RunnerError(f"the 2-D preview needs the core Python (PyAV, OpenCV): {exc}") from exc
+    return start_worker(request, python, work_dir / "preview.json")
 
 
 def start_worker(request: Request, python: str, request_path: Path) -> Job:

@@ -210,6 +210,20 @@ def _copy_atomic(source: Path, target: Path) -> Path:
         return atomic_write(target, lambda out: shutil.copyfileobj(f, out))
 
 
+def _keep_for_preview(context: bpy.types.Context, take: str, name: str, audio: str) -> None:
+    """Keep the baked take and its speech as the 2-D preview's take (``preview_operator``); a failure to copy
+    only warns: the bake stands."""
+    from .preview_operator import keep_take
+
+    try:
+        kept = keep_take(take, name)
+    except OSError as exc:
+        log.warning("the take was baked but not kept for the 2-D preview: %s", exc)
+        return
+    settings = get_scene_settings(context.scene)
+    settings.preview_take, settings.preview_audio = str(kept), audio
+
+
 class SDT_OT_generate_gestures(bpy.types.Operator):
     """Generate gestures from the speech audio and bake them onto the armature as a new action"""
 
@@ -293,6 +307,7 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
                     raise
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
+            _keep_for_preview(context, job.result, action.name, self._settings.audio)
             path = _PATH_NAMES.get(job.mode, job.mode)
             self.report({"INFO"}, f"baked {action.name!r} onto {self._settings.armature!r} ({path})")
             return {"FINISHED"}

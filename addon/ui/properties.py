@@ -91,6 +91,36 @@ class SDT_SceneSettings(bpy.types.PropertyGroup):
         name="Action name", default="",
         description="Name of the new action; empty: named after the audio and the take (a suffix is added when "
                     "taken; existing actions are never replaced)")
+    # The 2-D preview (preview_operator.py): the take and its speech are set by Generate, the rest by the user
+    preview_take: bpy.props.StringProperty(
+        name="Take", subtype="FILE_PATH", default="",
+        description="The take to preview (2-D keypoints, .npz): Generate sets its latest take here; any take file "
+                    "that sdt generate wrote works too")
+    preview_audio: bpy.props.StringProperty(
+        name="Speech", subtype="FILE_PATH", default="",
+        description="The speech muxed into the preview; empty: the take's own file, found beside the take")
+    preview_renderer: bpy.props.EnumProperty(
+        name="Draw", description="How the preview draws the take",
+        items=[("SKELETON", "Skeleton", "The take's keypoints as lines on white"),
+               ("WARP", "Photo", "A photo of a person moved by the take, part by part (the image-warp renderer)")],
+        default="SKELETON")
+    preview_photo: bpy.props.StringProperty(
+        name="Photo", subtype="FILE_PATH", default="",
+        description="A photo of the person to animate (upper body, facing the camera), for 'Photo'")
+    preview_weights: bpy.props.StringProperty(
+        name="Renderer", subtype="FILE_PATH", default="",
+        description="A trained warp renderer of this person (.safetensors, sdt train-renderer); empty: the "
+                    "coarse warp, which needs no training")
+    preview_folder: bpy.props.StringProperty(
+        name="Folder", subtype="DIR_PATH", default="",
+        description="Where the preview videos go (a new file each time); empty: sdt_previews in the system's "
+                    "temporary folder")
+    preview_open: bpy.props.BoolProperty(
+        name="Open when written", default=False,
+        description="Open the preview with the system's video player once it is written")
+    preview_video: bpy.props.StringProperty(
+        name="Last preview", subtype="FILE_PATH", default="",
+        description="The preview video written last")
 
 
 def get_scene_settings(scene: bpy.types.Scene) -> SDT_SceneSettings:

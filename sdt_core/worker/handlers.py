@@ -1,4 +1,5 @@
-"""What the worker does for each request: generate a take (and lift it onto the rig), or write a USD file.
+"""What the worker does for each request: generate a take (and lift it onto the rig), write a USD file, or write
+a take's 2-D preview video.
 
 The serving loop (``serve.py``) and the add-on's in-process mode both call :func:`handle`; ``progress(stage, done,
 total)`` reports each step (JSON lines on stdout in the worker, the job's queue in-process). torch and the model
@@ -12,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .protocol import GenerateRequest, Request, UsdRequest
+from .protocol import GenerateRequest, PreviewRequest, Request, UsdRequest
 
 if TYPE_CHECKING:
     from ..inference.generate_file import ModelCache
@@ -57,8 +58,23 @@ def write_usd(request: UsdRequest, progress: ProgressFn) -> Path:
     return Path(out)
 
 
+def preview(request: PreviewRequest, progress: ProgressFn) -> Path:
+    """Write the take's 2-D preview with its speech (``sdt preview``); returns the video written."""
+    from ..render.preview import PreviewOptions, make_preview
+
+    options = PreviewOptions(renderer=request.renderer, audio=Path(request.audio) if request.audio else None,
+                             source=Path(request.source) if request.source else None,
+                             weights=Path(request.weights) if request.weights else None)
+    progress("rendering", 0, 1)
+    result = make_preview([request.take], request.output, options,
+                          progress=lambda done, total: progress("rendering", done, total))
+    return result.output
+
+
 def handle(request: Request, progress: ProgressFn) -> Path:
     """Do what ``request`` asks; returns the file written. Errors meant for the user are ``SdtError``."""
     if isinstance(request, UsdRequest):
         return write_usd(request, progress)
+    if isinstance(request, PreviewRequest):
+        return preview(request, progress)
     return generate(request, progress)

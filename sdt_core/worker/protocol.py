@@ -9,6 +9,8 @@ Requests (one JSON object each, in a file for a one-shot worker or one per line 
 * :class:`GenerateRequest`, ``{"task": "generate", "audio": ..., "output": ..., ...}`` (``task`` may be left
   out): speech -> a take file at ``output``; with a ``rig`` also the lifted tracks at :func:`lifted_path`.
 * :class:`UsdRequest`, ``{"task": "write_usd", "scene": ..., "output": ...}``: a saved ``SkelScene`` -> UsdSkel.
+* :class:`PreviewRequest`, ``{"task": "preview", "take": ..., "output": ..., ...}``: a take -> its 2-D preview
+  video with the speech (``sdt_core.render.preview``).
 
 Replies (JSON lines on the worker's stdout; the ``--serve`` loop adds the request's ``"id"`` to each):
 :class:`Progress` ``{"stage": ..., "progress": [done, total]}`` while it works, then exactly one
@@ -32,6 +34,8 @@ from ..inference.template_choice import TemplateChoice
 
 TASK_GENERATE = "generate"
 TASK_WRITE_USD = "write_usd"
+TASK_PREVIEW = "preview"
+PREVIEW_RENDERERS = ("skeleton", "warp")  # sdt_core.render.preview.RENDERERS (render is not imported here)
 LIFTED_SUFFIX = ".lifted.npz"
 
 
@@ -163,9 +167,40 @@ class UsdRequest:
         return cls(**data)
 
 
-Request = GenerateRequest | UsdRequest
-_REQUESTS: dict[str, type[GenerateRequest] | type[UsdRequest]] = {TASK_GENERATE: GenerateRequest,
-                                                                  TASK_WRITE_USD: UsdRequest}
+@dataclass(frozen=True)
+class PreviewRequest:
+    """A take file -> its 2-D preview (mp4, H.264 + AAC) with the speech ``audio``: the skeleton, or the photo
+    ``source`` warped by the take (``renderer`` "warp"; ``weights``: a trained renderer, empty for the coarse warp)."""
+
+    task: ClassVar[str] = TASK_PREVIEW
+
+    take: str  # the take file (.npz)
+    output: str  # the video to write (.mp4)
+    audio: str = ""  # the speech to mux; empty: the take's own file (found by name and hash)
+    renderer: str = "skeleton"
+    source: str = ""  # the photo of the person (renderer "warp")
+    weights: str = ""  # a trained warp renderer (.safetensors); empty: the coarse warp
+
+    def __post_init__(self) -> None:
+        _text(self.take, "take")
+        _text(self.output, "output")
+        for name in ("audio", "source", "weights"):
+            _text(getattr(self, name), name, empty=True)
+        if self.renderer not in PREVIEW_RENDERERS:
+            raise ProtocolError(f"'renderer' must be one of {list(PREVIEW_RENDERERS)}, got {self.renderer!r}")
+
+    def to_json(self) -> dict[str, Any]:
+        return {"task": self.task, **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)}}
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> PreviewRequest:
+        _keys(data, cls, ("take", "output"))
+        return cls(**data)
+
+
+Request = GenerateRequest | UsdRequest | PreviewRequest
+_REQUESTS: dict[str, type[GenerateRequest] | type[UsdRequest] | type[PreviewRequest]] = {
+    TASK_GENERATE: GenerateRequest, TASK_WRITE_USD: UsdRequest, TASK_PREVIEW: PreviewRequest}
 
 
 def parse_request(data: Any, where: str | Path) -> Request:

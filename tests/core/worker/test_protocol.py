@@ -11,6 +11,7 @@ from sdt_core.inference.template_choice import TemplateChoice
 from sdt_core.worker.protocol import (
     Failure,
     GenerateRequest,
+    PreviewRequest,
     Progress,
     Result,
     UsdRequest,
@@ -35,6 +36,9 @@ def test_a_request_survives_its_json_unchanged(tmp_path):
     assert parse_request({k: v for k, v in line.items() if k != "id"}, "line") == request
     usd = UsdRequest(scene="s.npz", output="o.usd")
     assert read_request(write_request(usd, tmp_path / "u.json")) == usd
+    preview = PreviewRequest(take="t.npz", output="t.mp4", audio="a.wav", renderer="warp", source="me.jpg",
+                             weights="r.safetensors")
+    assert read_request(write_request(preview, tmp_path / "p.json")) == preview
 
 
 def test_the_template_holds_what_its_spec_carries():
@@ -59,6 +63,9 @@ def test_request_kinds_and_defaults(tmp_path):
     ({"audio": "a.wav", "output": "t.npz", "colour": 1}, r"unknown key\(s\) \['colour'\]"),
     ({"task": "render", "output": "x"}, "unknown task 'render'"),
     ({"task": "write_usd", "output": "x.usd"}, "'scene' missing"),
+    ({"task": "preview", "output": "x.mp4"}, "'take' missing"),
+    ({"task": "preview", "take": "t.npz", "output": "x.mp4", "renderer": "oil"}, "'renderer' must be one of"),
+    ({"task": "preview", "take": "t.npz", "output": "x.mp4", "source": None}, "'source' must be a string"),
     ({"output": "t.npz"}, "'audio' missing"),
     ({"audio": "", "output": "t.npz"}, "'audio' must be a non-empty string"),
     ({"audio": "a.wav", "output": 3}, "'output' must be a non-empty string, got 3"),

@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 
+import av
 import numpy as np
 
 from sdt_core.formats.take_file import load_take
@@ -31,6 +32,8 @@ def test_one_process_answers_several_requests_and_survives_bad_ones(tmp_path):
         "this is not json",
         {"id": 4, "task": "write_usd", "output": str(tmp_path / "x.usda")},  # 'scene' missing
         {"id": 5, "audio": str(SPEECH), "output": str(tmp_path / "c.npz"), "template": "row:3"},
+        {"id": 6, "task": "preview", "take": str(tmp_path / "a.npz"), "output": str(tmp_path / "a.mp4"),
+         "audio": str(SPEECH)},
     ]
     replies, proc = _serve(requests)
     assert proc.returncode == 0, proc.stderr
@@ -41,7 +44,10 @@ def test_one_process_answers_several_requests_and_survives_bad_ones(tmp_path):
     assert "'scene'" in ends[4]["error"]
     assert ends[5]["result"] == str(tmp_path / "c.npz")
     progress = [r for r in replies if "progress" in r]
-    assert {r["id"] for r in progress} == {1, 2, 5}  # progress lines carry their request's id
+    assert ends[6]["result"] == str(tmp_path / "a.mp4")  # the take's 2-D preview with its speech
+    with av.open(str(tmp_path / "a.mp4")) as video:
+        assert video.streams.video[0].frames == 60 and video.streams.audio[0].codec_context.name == "aac"
+    assert {r["id"] for r in progress} == {1, 2, 5, 6}  # progress lines carry their request's id
     assert all(r["stage"] for r in progress)
     a, c = load_take(tmp_path / "a.npz"), load_take(tmp_path / "c.npz")
     np.testing.assert_array_equal(a.keypoints, c.keypoints)  # the same request twice gives the same take
