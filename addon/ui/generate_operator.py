@@ -210,13 +210,15 @@ def _copy_atomic(source: Path, target: Path) -> Path:
         return atomic_write(target, lambda out: shutil.copyfileobj(f, out))
 
 
-def _keep_for_preview(context: bpy.types.Context, take: str, name: str, audio: str) -> None:
-    """Keep the baked take and its speech as the 2-D preview's take (``preview_operator``); a failure to copy
-    only warns: the bake stands."""
+def _keep_for_preview(context: bpy.types.Context, name: str, audio: str, take: Path | str | None) -> None:
+    """Make the baked take and its speech the 2-D preview's (``preview_operator``): the take saved where the user
+    asked, else a copy of the temporary one kept for the session. A failure to copy only warns: the bake stands."""
     from .preview_operator import keep_take
 
+    if take is None:
+        return
     try:
-        kept = keep_take(take, name)
+        kept = take if isinstance(take, Path) else keep_take(take, name)
     except OSError as exc:
         log.warning("the take was baked but not kept for the 2-D preview: %s", exc)
         return
@@ -279,6 +281,8 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
 
     def _complete(self, context: bpy.types.Context) -> set[str]:
         job = self._job
+        if job is None:
+            raise RunnerError("the generation has not started")
         try:
             if job.error is not None or job.result is None:
                 self.report({"ERROR"}, f"generation failed: {job.error}")
@@ -307,7 +311,7 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
                     raise
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
-            _keep_for_preview(context, job.result, action.name, self._settings.audio)
+            _keep_for_preview(context, action.name, self._settings.audio, saved or job.result)
             path = _PATH_NAMES.get(job.mode, job.mode)
             self.report({"INFO"}, f"baked {action.name!r} onto {self._settings.armature!r} ({path})")
             return {"FINISHED"}
