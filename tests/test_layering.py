@@ -25,6 +25,9 @@ CORE_SIDEWAYS = {
     ("audio", "models"), ("models", "audio"),  # the mel front-end reads AudioConfig; the config reads SAMPLE_RATE
     ("evaluation", "dataset"), ("training", "dataset"), ("training", "evaluation"),
     ("render", "video"),  # the warp renderer reads a photo's keypoints with the video extractor (MediaPipe)
+    ("evaluation", "inference"),  # the unseen-speech figures measure takes made by generate_file (issue 12)
+    ("synthetic", "evaluation"),  # the speaker's calibration uses the motion measures of sdt evaluate
+    ("synthetic", "lifting"),  # the speaker's hands are the lifting's 3-D hand model, projected
     ("numpy_engine", "worker"),  # the numpy engine answers the worker's protocol
     ("cli", "worker"),  # `sdt worker` starts the worker
 }

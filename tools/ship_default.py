@@ -1,9 +1,13 @@
-"""Choose the default model from a finished ``experiments/paper_claims.py`` run and ship it inside the package.
+"""Ship the default model chosen by a finished ``experiments/motion_training.py`` run.
 
-    python tools/ship_default.py WORK_DIR
+    python tools/ship_default.py WORK_DIR [--model NAME] [--force]
 
-Candidates are template-BP and template-VAE. The one with the lower FTD on the held-out readers wins, provided its
-E_lip is within 10 % of the other's (the paper's trade-off: templates buy realism, lips must not pay for it).
+The choice is the report's (``WORK_DIR/motion_report.json``, the selection rule of ``docs/training.md``) unless
+``--model`` names another run. Before shipping, the model is measured on unseen speech with
+:func:`sdt_core.evaluation.unseen.measure_unseen`: the held-out readers' whole recordings (``WORK_DIR/raw_heldout``)
+and sentences spoken by espeak-ng (which the project never trains on), three template seeds each. It ships only if
+it meets the product targets (:data:`TARGETS`) on both, unless ``--force``.
+
 Writes ``sdt_core/data/default_model.safetensors``, the benchmark pose VAE used for FTD
 (``sdt_core/data/benchmark_vae.safetensors``), and ``sdt_core/data/default_model.json`` with the held-out metrics
 that ``tests/core/data/test_default_model.py`` checks and ``docs/MODEL_CARD.md`` reports. The card names no path
@@ -12,10 +16,12 @@ of the machine that trained the model: paths in the training config are written 
 
 from __future__ import annotations
 
+import argparse
 import json
 import platform
 import shutil
 import sys
+import tempfile
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -23,10 +29,23 @@ import torch
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "sdt_core" / "data"
+HELD_OUT = ["533", "3080", "2609", "3005"]
+PREPARE_STRIDE = 10
+SEEDS = (0, 1, 2)
+# Product targets on unseen speech (issue 12): (field of UnseenFigures, comparison, value).
+TARGETS = (("window_std_pct", ">=", 6.0), ("speed_pct", ">=", 2.0), ("high_share", "<=", 0.1),
+           ("lip_energy_r", ">=", 0.6), ("wrist_gap_pct", ">=", 10.0))
 
 
-def _run_seconds(run: Path, name: str) -> float:
-    return (run / f"{name}.safetensors").stat().st_mtime - (run / "config.json").stat().st_mtime
+def check_targets(figures: dict) -> list[str]:
+    """The targets ``figures`` miss, as readable lines (empty when all are met)."""
+    missed = []
+    for key, op, value in TARGETS:
+        got = figures[key]
+        ok = got >= value if op == ">=" else got <= value
+        if not ok:
+            missed.append(f"{key} = {got:.4g}, needs {op} {value}")
+    return missed
 
 
 def portable_paths(config: dict, work: Path) -> dict:
@@ -46,42 +65,54 @@ def portable_paths(config: dict, work: Path) -> dict:
             "data": data}
 
 
-def main() -> None:
-    work = Path(sys.argv[1])
-    stride = int(sys.argv[2]) if len(sys.argv) > 2 else 10  # the --stride of paper_claims.py
-    report = json.loads((work / "report.json").read_text())
-    held = {row["variant"]: row for row in report["heldout"]}
-    bp, vae = held["bp"], held["sdt-vae"]
-    lips_ok = {name: row["E_lip"] <= 1.1 * min(bp["E_lip"], vae["E_lip"]) for name, row in (("bp", bp),
-                                                                                          ("sdt-vae", vae))}
-    choice = min((name for name in lips_ok if lips_ok[name]), key=lambda n: held[n]["FTD"])
-    run = work / "runs" / choice
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("work", type=Path)
+    parser.add_argument("--model", help="ship this run instead of the report's choice")
+    parser.add_argument("--force", action="store_true", help="ship even if a product target is missed")
+    args = parser.parse_args()
+
+    from sdt_core.evaluation.unseen import espeak_sentences, measure_unseen
+    from sdt_core.formats.checkpoint import load_model
+
+    report = json.loads((args.work / "motion_report.json").read_text())
+    choice = args.model or report["choice"]["model"]
+    run = args.work / "runs" / choice
+    model = load_model(run / f"{choice}.safetensors")
+    with tempfile.TemporaryDirectory(prefix="sdt_ship_") as tmp:
+        espeak = measure_unseen(model, espeak_sentences(tmp), SEEDS).as_dict()
+    held = measure_unseen(model, sorted((args.work / "raw_heldout").glob("*.wav")), SEEDS).as_dict()
+    missed = [f"espeak-ng: {m}" for m in check_targets(espeak)] + [f"held-out: {m}" for m in check_targets(held)]
+    print(json.dumps({"model": choice, "espeak": espeak, "heldout_readers": held, "missed": missed}, indent=2))
+    if missed and not args.force:
+        print("not shipped: the product targets are missed (--force ships anyway)", file=sys.stderr)
+        return 1
+
     shutil.copyfile(run / f"{choice}.safetensors", DATA / "default_model.safetensors")
-    shutil.copyfile(work / "runs" / "vae" / "vae.safetensors", DATA / "benchmark_vae.safetensors")
-    config = portable_paths(json.loads((run / "config.json").read_text()), work)
-    other = "sdt-vae" if choice == "bp" else "bp"
-    if lips_ok[other]:
-        because = (f"both keep E_lip within 10 % of the better one; {choice} has the lower held-out FTD "
-                   f"({held[choice]['FTD']:.3f} vs {held[other]['FTD']:.3f})")
-    else:
-        because = (f"{other} has the lower held-out FTD ({held[other]['FTD']:.3f} vs {held[choice]['FTD']:.3f}) "
-                   f"but its lips are {held[other]['E_lip'] / held[choice]['E_lip'] - 1:.0%} worse (E_lip "
-                   f"{held[other]['E_lip']:.4f} vs {held[choice]['E_lip']:.4f}), beyond the 10 % allowed")
+    shutil.copyfile(args.work / "runs" / "vae" / "vae.safetensors", DATA / "benchmark_vae.safetensors")
+    config = portable_paths(json.loads((run / "config.json").read_text()), args.work)
+    entry = report["runs"][choice]
     card = {
-        "model": choice, "chosen_because": because,
-        "heldout_readers": ["533", "3080", "2609", "3005"],
-        "heldout": {name: held[name] for name in ("none", "bp", "sdt-vae", "bp-frame") if name in held},
-        "dev": {row["variant"]: row for row in report["dev"]},
+        "model": choice, "chosen_because": report["choice"]["because"] if not args.model else "named by --model",
+        "rule_met": report["choice"].get("rule_met", False), "eligible": report["choice"].get("eligible", []),
+        "heldout_readers": HELD_OUT, "prepare_stride": PREPARE_STRIDE,
+        "heldout": {name: r["heldout"] for name, r in report["runs"].items()},
+        "dev": {name: r["dev"] for name, r in report["runs"].items()},
+        "reference": report["reference"],
+        "unseen": {"espeak": espeak, "heldout_readers": held, "targets": [list(t) for t in TARGETS],
+                   "missed": missed},
         "train_clips": report["train_clips"], "heldout_clips": report["heldout_clips"],
-        "training": {"config": config, "prepare_stride": stride,
-                     "seconds": {v: round(_run_seconds(work / "runs" / v, v)) for v in ("vae", choice, "none")}},
-        "command": "python experiments/paper_claims.py WORK --epochs 6 && python tools/ship_default.py WORK",
-        "hardware": f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} threads, CPU only",
+        "training": {"config": config, "steps": entry["steps"], "seconds": round(entry["seconds"]),
+                     "note": entry["note"]},
+        "command": ("python experiments/motion_training.py WORK --fixtures ../shared/fixtures "
+                    "&& python tools/ship_default.py WORK"),
+        "hardware": f"{platform.processor() or platform.machine()}, CPU only, one thread per training process",
         "torch": torch.__version__, "date": datetime.now(UTC).strftime("%Y-%m-%d"),
     }
     (DATA / "default_model.json").write_text(json.dumps(card, indent=2) + "\n")
-    print(json.dumps({k: card[k] for k in ("model", "chosen_because", "heldout")}, indent=2))
+    print(f"shipped {choice} -> {DATA / 'default_model.safetensors'}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -170,9 +170,12 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from ..evaluation.report import run_evaluation
+    from ..evaluation.beats import BeatConfig
+    from ..evaluation.report import EvalSettings, run_evaluation
 
-    run_evaluation(args.checkpoints, args.data, args.speaker, args.vae, out_dir=args.out, seed=args.seed)
+    settings = EvalSettings(seed=args.seed, diversity_samples=args.diversity_samples,
+                            beats=BeatConfig(order=args.bc_order, threshold=args.bc_threshold, sigma_s=args.bc_sigma))
+    run_evaluation(args.checkpoints, args.data, args.speaker, args.vae, out_dir=args.out, settings=settings)
     return 0
 
 
@@ -328,13 +331,19 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_train)
 
-    e = sub.add_parser("evaluate", help="L2, E_lip and FTD of checkpoints on a dataset's dev split, side by side")
+    e = sub.add_parser("evaluate", help="L2, E_lip, FTD and motion measures of checkpoints on a dataset's dev split")
     e.add_argument("checkpoints", nargs="+", help="model files (.safetensors)")
     e.add_argument("--data", required=True, help="dataset root (the folder holding speaker folders)")
     e.add_argument("--speaker", required=True, help="speaker folder name")
     e.add_argument("--vae", required=True, help="pose VAE trained on this dataset's train split (for FTD)")
     e.add_argument("--out", help="folder for results.csv, results.md, results.json and template_pca.png")
     e.add_argument("-s", "--seed", type=int, default=0, help="seed of the random template draws (default 0)")
+    e.add_argument("--diversity-samples", type=int, default=5,
+                   help="templates per clip for the diversity measure (default 5; 1 skips it)")
+    e.add_argument("--bc-order", type=int, default=3, help="beat consistency: local-minimum order in frames (3)")
+    e.add_argument("--bc-threshold", type=float, default=0.3,
+                   help="beat consistency: minimum normalised speed of a motion beat (0.3)")
+    e.add_argument("--bc-sigma", type=float, default=0.3, help="beat consistency: score width in seconds (0.3)")
     e.set_defaults(func=cmd_evaluate)
 
     b = sub.add_parser("bench", help="measure load time, speed, memory and convolution efficiency")

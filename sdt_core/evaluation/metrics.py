@@ -85,3 +85,44 @@ def frechet_template_distance(pred_features: np.ndarray, gt_features: np.ndarray
         raise KeypointError(f"FTD: embedding sizes differ, {pred_features.shape[1]} and {gt_features.shape[1]}")
     return frechet_distance(pred_features.mean(axis=0), np.cov(pred_features, rowvar=False),
                             gt_features.mean(axis=0), np.cov(gt_features, rowvar=False))
+
+
+def l1_div(clips: np.ndarray) -> float:
+    """L1Div (EMAGE): per clip, the mean over frames of the summed absolute deviation of every coordinate from the
+    clip's own mean pose; averaged over clips and divided by the number of points, so that it reads as pixels per
+    keypoint. ``(B, T, K, 2)`` -> float. It measures motion spread within a clip, not diversity across samples."""
+    clips = np.asarray(clips, np.float64)
+    if clips.ndim != 4 or clips.shape[-1] != 2:
+        raise KeypointError(f"L1Div needs (clips, frames, points, 2) arrays, got {clips.shape}")
+    dev = np.abs(clips - clips.mean(axis=1, keepdims=True)).sum(axis=(2, 3))  # (B, T)
+    return float(dev.mean() / clips.shape[2])
+
+
+def pairwise_diversity(samples: np.ndarray) -> float:
+    """Diversity across samples of the same audio (TalkSHOW): the mean over sample pairs, clips, frames and points
+    of the L1 distance ``|Δx| + |Δy|`` between two samples. ``(S, B, T, K, 2)`` with ``S >= 2`` samples -> float
+    (pixels per keypoint)."""
+    samples = np.asarray(samples, np.float64)
+    if samples.ndim != 5 or samples.shape[0] < 2 or samples.shape[-1] != 2:
+        raise KeypointError(f"diversity needs (samples >= 2, clips, frames, points, 2) arrays, got {samples.shape}")
+    s = samples.shape[0]
+    total = [np.abs(samples[i] - samples[j]).sum(axis=-1).mean() for i in range(s) for j in range(i + 1, s)]
+    return float(np.mean(total))
+
+
+def lip_energy_correlation(opening: np.ndarray, audio: np.ndarray, fps: int = 15, sample_rate: int = 16000,
+                           floor_db: float = 50.0) -> float:
+    """Pearson r of a per-frame mouth opening ``(T,)`` and the speech's frame energy in dB (frame ``f`` = samples
+    ``[f·sr // fps, (f+1)·sr // fps)``, floored ``floor_db`` below the loudest frame), over the frames both have."""
+    audio = np.asarray(audio, np.float64)
+    n = min(len(opening), len(audio) * fps // sample_rate)
+    if n < 3:
+        raise KeypointError(f"lip-energy correlation needs at least 3 frames, got {n}")
+    bounds = np.arange(n + 1) * sample_rate // fps
+    cs = np.concatenate([[0.0], np.cumsum(audio * audio)])
+    db = 10.0 * np.log10((cs[bounds[1:]] - cs[bounds[:-1]]) / np.diff(bounds) + 1e-12)
+    db = np.maximum(db, db.max() - floor_db)
+    o = np.asarray(opening, np.float64)[:n]
+    if np.std(o) == 0 or np.std(db) == 0:
+        return 0.0
+    return float(np.corrcoef(o, db)[0, 1])

@@ -17,7 +17,7 @@ import numpy as np
 from ..dataset.layout import ClipRecord
 from ..formats.checkpoint import load_model
 
-STYLE_FACTORS = ("dominant_hand", "rest_pose")
+STYLE_FACTORS = ("dominant_hand", "rest_pose", "preferred_form")
 
 
 def clip_styles(records: list[ClipRecord], styles: dict, frames: int = 64) -> list[dict[str, str]]:
@@ -28,7 +28,7 @@ def clip_styles(records: list[ClipRecord], styles: dict, frames: int = 64) -> li
         start = int(rec.start)
         best = max(video["segments"], key=lambda s: min(s["end_frame"], start + frames) - max(s["start_frame"],
                                                                                                 start))
-        out.append({f: str(best[f]) for f in STYLE_FACTORS})
+        out.append({f: str(best.get(f, "")) for f in STYLE_FACTORS})  # version-1 labels have no preferred_form
     return out
 
 

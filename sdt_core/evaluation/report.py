@@ -1,14 +1,27 @@
-"""``sdt evaluate``: the paper's table (L2, E_lip, FTD) for several checkpoints side by side, and Figure 4.
+"""``sdt evaluate``: the paper's table (L2, E_lip, FTD) plus motion measures, for several checkpoints side by side,
+and Figure 4.
 
 Every model generates each dev clip of the dataset with a template drawn at random from its own table (seeded),
 as the reference's test does. L2 and E_lip are measured in final pixels (global, neck-relative, at the common
 ~316 px shoulder width); FTD compares pose-VAE means of generated and real clips, with a VAE trained on the same
-dataset's train split. The template-space PCA (Figure 4) is written as a PNG.
+dataset's train split. The motion measures (``shared/notes/gesture_metrics.md``; definitions in
+:mod:`.motion`, :mod:`.beats` and :mod:`.metrics`):
+
+* ``wrist_std`` / ``wrist_speed``: within-clip wrist std and wrist speed (% of the shoulder width, per frame),
+  and ``std_ratio`` / ``speed_ratio``, generated over real: 1 keeps the motion, below 1 damps it;
+* ``BC``: beat consistency of the motion with the clip's audio onsets (:class:`~.beats.BeatConfig`);
+* ``diversity``: mean pairwise L1 (pixels per keypoint) between takes of the same audio with different templates;
+* ``L1Div``: the mean absolute deviation from a clip's own mean pose (pixels per keypoint).
+
+Two reference rows come with the models: the real motion (its own BC, L1Div, motion; its diversity is between
+real clips of different audio) and the real motion against mismatched audio (every clip scored against another
+clip's onsets: the BC floor). The template-space PCA (Figure 4) is written as a PNG.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 from dataclasses import dataclass
@@ -24,26 +37,93 @@ from ..formats.checkpoint import load_model
 from ..keypoints import SpeakerStats, coords_to_points, points_to_coords
 from ..models.registry import generator_kwargs
 from ..models.sdt import SDTModel
-from .metrics import frechet_template_distance, l2_distance, lip_sync_error
+from .beats import BeatConfig, beat_consistency, mean_joint_speed, mismatched, onset_times
+from .metrics import frechet_template_distance, l1_div, l2_distance, lip_sync_error, pairwise_diversity
+from .motion import clip_motion, shoulder_width
 
 if TYPE_CHECKING:
     from ..dataset.torch_data import ClipDataset
 
 CLIP_FRAMES = 64
+NAN = float("nan")
+
+
+@dataclass(frozen=True)
+class EvalSettings:
+    """How ``sdt evaluate`` samples: the seed of the template draws, the batch size, the number of templates per
+    clip for the diversity measure (1 skips it) and the beat-consistency parameters."""
+
+    seed: int = 0
+    batch_size: int = 32
+    diversity_samples: int = 5
+    beats: BeatConfig = dataclasses.field(default_factory=BeatConfig)
 
 
 @dataclass
 class EvalRow:
+    """One line of the table; ``nan`` where a measure does not apply (the reference rows)."""
+
     name: str
     variant: str
     clips: int
     l2: float
     e_lip: float
     ftd: float
+    wrist_std: float = NAN  # % of the shoulder width
+    wrist_speed: float = NAN  # % of the shoulder width per frame
+    std_ratio: float = NAN
+    speed_ratio: float = NAN
+    bc: float = NAN
+    diversity: float = NAN
+    l1div: float = NAN
 
     def as_dict(self) -> dict[str, object]:
-        return {"model": self.name, "variant": self.variant, "clips": self.clips, "L2": self.l2,
-                "E_lip": self.e_lip, "FTD": self.ftd}
+        """The row as JSON-ready values (``None`` where a measure does not apply)."""
+        values = {"L2": self.l2, "E_lip": self.e_lip, "FTD": self.ftd, "wrist_std": self.wrist_std,
+                  "wrist_speed": self.wrist_speed, "std_ratio": self.std_ratio, "speed_ratio": self.speed_ratio,
+                  "BC": self.bc, "diversity": self.diversity, "L1Div": self.l1div}
+        return {"model": self.name, "variant": self.variant, "clips": self.clips,
+                **{k: (None if np.isnan(v) else float(v)) for k, v in values.items()}}
+
+
+@dataclass(frozen=True)
+class RealClips:
+    """The real side of an evaluation set, computed once for every model: final-pixel clips ``(N, 64, 121, 2)``,
+    each clip's audio onsets (s), the beat normaliser, the shoulder width (px) and the real motion figures."""
+
+    points: np.ndarray
+    onsets: list[np.ndarray]
+    norm_speed: np.ndarray
+    shoulder: float
+    wrist_std: float
+    wrist_speed: float
+
+
+def real_clips(dev: ClipDataset | JoinedClips, batch_size: int = 32) -> RealClips:
+    """Denormalise every clip of ``dev`` and find its audio onsets."""
+    points, onsets = [], []
+    for start in range(0, len(dev), batch_size):
+        items = [dev[i] for i in range(start, min(start + batch_size, len(dev)))]
+        poses = torch.stack([it["poses"] for it in items])
+        points.append(dev.stats.denormalise(coords_to_points(poses.numpy())))
+        onsets += [onset_times(it["audio"].numpy()) for it in items]
+    pts = np.concatenate(points)
+    sw = shoulder_width(list(pts))
+    std, speed = clip_motion(pts, sw)
+    return RealClips(pts, onsets, mean_joint_speed(list(pts)), sw, std, speed)
+
+
+def reference_rows(real: RealClips, settings: EvalSettings = EvalSettings()) -> list[EvalRow]:
+    """The real motion's row and the real motion on mismatched audio (see the module docstring)."""
+    pts = real.points
+    other = np.stack(mismatched(list(pts)))
+    n = len(pts)
+    bc_real = beat_consistency(list(pts), real.onsets, real.norm_speed, settings.beats)
+    bc_mismatched = beat_consistency(list(pts), mismatched(real.onsets), real.norm_speed, settings.beats)
+    gt = EvalRow("ground truth", "real", n, 0.0, 0.0, 0.0, 100 * real.wrist_std, 100 * real.wrist_speed, 1.0, 1.0,
+                 bc_real, pairwise_diversity(np.stack([pts, other])), l1_div(pts))
+    shuffled = EvalRow("ground truth, mismatched audio", "real", n, NAN, NAN, NAN, bc=bc_mismatched)
+    return [gt, shuffled]
 
 
 class JoinedClips:
@@ -85,49 +165,94 @@ def _to_dataset_space(model: SDTModel, pred: torch.Tensor, stats: SpeakerStats) 
     return px, torch.from_numpy(points_to_coords(norm).astype(np.float32))
 
 
+def _draw_templates(model: SDTModel, count: int, g: torch.Generator) -> torch.Tensor | None:
+    if model.templates is None:
+        return None
+    rows = torch.randint(model.num_templates, (count,), generator=g)
+    return model.template_table()[rows]
+
+
 @torch.no_grad()
-def evaluate_model(model: SDTModel, dev: ClipDataset | JoinedClips, vae: SDTModel, *, seed: int = 0,
-                   batch_size: int = 32, name: str = "") -> EvalRow:
-    """One row of the table for ``model`` on the dev split ``dev`` (a ``ClipDataset``)."""
-    if model.generator is None:
-        raise CheckpointError(f"{name or model.config.name}: a pose VAE cannot be evaluated as a generator")
-    model.eval()
-    g = torch.Generator().manual_seed(seed)
-    preds, gts, mu_pred, mu_gt = [], [], [], []
+def _generate_all(model: SDTModel, dev: ClipDataset | JoinedClips, g: torch.Generator, batch_size: int,
+                  vae: SDTModel | None = None) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+    """Every clip of ``dev`` generated once with templates drawn from ``g``: final pixels ``(N, 64, 121, 2)`` and,
+    with a ``vae``, the pose-encoder means of generated and real clips."""
+    preds, mu_pred, mu_gt = [], [], []
     for start in range(0, len(dev), batch_size):
         items = [dev[i] for i in range(start, min(start + batch_size, len(dev)))]
         audio = torch.stack([it["audio"] for it in items])
-        poses = torch.stack([it["poses"] for it in items])  # (B, 64, 2, 121), the dataset's normalised space
-        template = None
-        if model.templates is not None:
-            rows = torch.randint(model.num_templates, (audio.shape[0],), generator=g)
-            template = model.template_table()[rows]
-        pred = model.generator(model.mel(audio), template, num_frames=CLIP_FRAMES,
+        template = _draw_templates(model, audio.shape[0], g)
+        pred = model.require_generator()(model.mel(audio), template, num_frames=CLIP_FRAMES,
                                **generator_kwargs(model, generator=g))  # MoGlow's noise: from the seed too
         px, pred_ds = _to_dataset_space(model, pred, dev.stats)
         preds.append(px)
-        gts.append(dev.stats.denormalise(coords_to_points(poses.numpy())))
-        mu_pred.append(vae.vae_encode(pred_ds)[0].numpy())
-        mu_gt.append(vae.vae_encode(poses)[0].numpy())
-    pred_px, gt_px = np.concatenate(preds), np.concatenate(gts)
-    return EvalRow(name or model.config.name, _variant(model), len(pred_px), l2_distance(pred_px, gt_px),
-                   lip_sync_error(pred_px, gt_px),
-                   frechet_template_distance(np.concatenate(mu_pred), np.concatenate(mu_gt)))
+        if vae is not None:
+            poses = torch.stack([it["poses"] for it in items])  # (B, 64, 2, 121), the dataset's normalised space
+            mu_pred.append(vae.vae_encode(pred_ds)[0].numpy())
+            mu_gt.append(vae.vae_encode(poses)[0].numpy())
+    mus = (np.concatenate(mu_pred), np.concatenate(mu_gt)) if vae is not None else None
+    return np.concatenate(preds), mus
+
+
+@torch.no_grad()
+def evaluate_model(model: SDTModel, dev: ClipDataset | JoinedClips, vae: SDTModel, *,
+                   settings: EvalSettings = EvalSettings(), name: str = "",
+                   real: RealClips | None = None) -> EvalRow:
+    """One row of the table for ``model`` on the dev split ``dev`` (a ``ClipDataset``).
+
+    L2, E_lip, FTD and the motion measures come from one pass with templates drawn from the seed, as the
+    reference's test does; the diversity from ``settings.diversity_samples`` passes (the first one included) whose
+    further draws come from a second seeded stream. ``real`` (:func:`real_clips` of ``dev``) saves recomputing it.
+    """
+    if model.generator is None:
+        raise CheckpointError(f"{name or model.config.name}: a pose VAE cannot be evaluated as a generator")
+    model.eval()
+    real = real or real_clips(dev, settings.batch_size)
+    g = torch.Generator().manual_seed(settings.seed)
+    pred_px, mus = _generate_all(model, dev, g, settings.batch_size, vae)
+    assert mus is not None  # a vae was given
+    mu_pred, mu_gt = mus
+    gt_px = real.points
+    std, speed = clip_motion(pred_px, real.shoulder)
+    row = EvalRow(name or model.config.name, _variant(model), len(pred_px), l2_distance(pred_px, gt_px),
+                  lip_sync_error(pred_px, gt_px), frechet_template_distance(mu_pred, mu_gt), 100 * std, 100 * speed,
+                  std / real.wrist_std, speed / real.wrist_speed,
+                  beat_consistency(list(pred_px), real.onsets, real.norm_speed, settings.beats),
+                  l1div=l1_div(pred_px))
+    if settings.diversity_samples > 1:
+        g2 = torch.Generator().manual_seed(settings.seed + 1)
+        samples = [pred_px] + [_generate_all(model, dev, g2, settings.batch_size)[0]
+                               for _ in range(settings.diversity_samples - 1)]
+        row.diversity = pairwise_diversity(np.stack(samples))
+    return row
+
+
+_COLUMNS = (("L2", "l2", 8, 3), ("E_lip", "e_lip", 7, 4), ("FTD", "ftd", 8, 3), ("std%", "wrist_std", 6, 2),
+            ("speed%", "wrist_speed", 6, 2), ("std×", "std_ratio", 5, 2), ("speed×", "speed_ratio", 6, 2),
+            ("BC", "bc", 6, 3), ("div", "diversity", 7, 2), ("L1Div", "l1div", 7, 2))
+
+
+def _cell(value: float, width: int, digits: int) -> str:
+    return f"{'—':>{width}}" if np.isnan(value) else f"{value:>{width}.{digits}f}"
 
 
 def format_table(rows: list[EvalRow]) -> str:
-    """A fixed-width text table, one model per line."""
-    head = f"{'model':<28} {'variant':<9} {'clips':>6} {'L2':>9} {'E_lip':>8} {'FTD':>9}"
+    """A fixed-width text table, one model (or reference) per line."""
+    head = f"{'model':<30} {'variant':<8} {'clips':>5} " + " ".join(f"{c:>{w}}" for c, _, w, _ in _COLUMNS)
     lines = [head, "-" * len(head)]
     for r in rows:
-        lines.append(f"{r.name:<28} {r.variant:<9} {r.clips:>6} {r.l2:>9.3f} {r.e_lip:>8.4f} {r.ftd:>9.4f}")
+        cells = " ".join(_cell(getattr(r, key), w, d) for _, key, w, d in _COLUMNS)
+        lines.append(f"{r.name:<30} {r.variant:<8} {r.clips:>5} {cells}")
     return "\n".join(lines)
 
 
 def format_markdown(rows: list[EvalRow]) -> str:
-    lines = ["| model | variant | clips | L2 ↓ | E_lip ↓ | FTD ↓ |", "|---|---|---:|---:|---:|---:|"]
+    heads = ("L2 ↓", "E_lip ↓", "FTD ↓", "wrist std %", "wrist speed %", "std ratio", "speed ratio", "BC",
+             "diversity", "L1Div")
+    lines = ["| model | variant | clips | " + " | ".join(heads) + " |", "|---|---|---:|" + "---:|" * len(heads)]
     for r in rows:
-        lines.append(f"| {r.name} | {r.variant} | {r.clips} | {r.l2:.3f} | {r.e_lip:.4f} | {r.ftd:.4f} |")
+        cells = " | ".join(_cell(getattr(r, key), 0, d).strip() for _, key, _, d in _COLUMNS)
+        lines.append(f"| {r.name} | {r.variant} | {r.clips} | {cells} |")
     return "\n".join(lines) + "\n"
 
 
@@ -182,8 +307,9 @@ def plot_template_pca(models: dict[str, SDTModel], path: Path, labels: dict[str,
 
 
 def run_evaluation(checkpoints: list[str | Path], data_root: str | Path, speaker: str, vae_path: str | Path, *,
-                   out_dir: str | Path | None = None, seed: int = 0) -> list[EvalRow]:
-    """Evaluate every checkpoint; print the table; write ``results.csv``, ``results.md``, ``template_pca.png``."""
+                   out_dir: str | Path | None = None, settings: EvalSettings = EvalSettings()) -> list[EvalRow]:
+    """Evaluate every checkpoint; print the table with the reference rows; write ``results.csv``, ``results.md``,
+    ``results.json`` and ``template_pca.png``."""
     from ..dataset.torch_data import ClipDataset
 
     train = ClipDataset(data_root, speaker, "train")
@@ -192,14 +318,17 @@ def run_evaluation(checkpoints: list[str | Path], data_root: str | Path, speaker
     if vae.pose_encoder is None:
         raise CheckpointError(f"{vae_path} has no pose encoder: FTD needs a pose VAE trained on this dataset")
     models = {Path(p).stem: load_model(p) for p in checkpoints}
-    rows = [evaluate_model(m, dev, vae, seed=seed, name=n) for n, m in models.items() if m.generator is not None]
+    real = real_clips(dev, settings.batch_size)
+    rows = [evaluate_model(m, dev, vae, settings=settings, name=n, real=real) for n, m in models.items()
+            if m.generator is not None]
+    rows += reference_rows(real, settings)
     print(format_table(rows))
     if out_dir is not None:
         out = Path(out_dir)
         atomic_write(out / "results.csv", lambda f: f.write(_csv(rows).encode()))
         atomic_write(out / "results.md", lambda f: f.write(format_markdown(rows).encode()))
-        atomic_write(out / "results.json", lambda f: f.write(json.dumps([r.as_dict() for r in rows],
-                                                                         indent=2).encode()))
+        payload = {"rows": [r.as_dict() for r in rows], "settings": dataclasses.asdict(settings)}
+        atomic_write(out / "results.json", lambda f: f.write(json.dumps(payload, indent=2).encode()))
         if any(m.templates is not None for m in models.values()):
             plot_template_pca(models, out / "template_pca.png")
     return rows

@@ -39,7 +39,7 @@ from ..formats.atomic import atomic_write
 from .prosody import FPS, SAMPLE_RATE, extract_prosody, frame_bounds, num_frames
 from .speaker import SpeakerRig, StyleSegment, default_rig, sample_style, synthesize_pose
 
-FORMAT_VERSION: Final = 1
+FORMAT_VERSION: Final = 2  # 2: speaker v2 (gesture units, stroke forms), labels gained preferred_form and energy
 LIBRISPEECH_SUBSETS: Final = ("librispeech_test-other", "librispeech_train-clean-100")
 ATTRIBUTION_CREDIT: Final = (
     "LibriSpeech ASR corpus, V. Panayotov, G. Chen, D. Povey, S. Khudanpur (2015), openslr.org/12, CC BY 4.0; "
@@ -55,7 +55,7 @@ def default_speech_files(fixtures_root: str | Path) -> list[Path]:
     """The LibriSpeech FLACs under ``fixtures_root``: test-other (``<speaker>/`` subfolders), then train-clean-100
     (flat), in ``speech/librispeech/``.
 
-    Sorted by path within each subset; 351 files in the shared fixtures.
+    Sorted by path within each subset; 351 files in the project's test fixtures.
     """
     lib = Path(fixtures_root) / "speech" / "librispeech"
     test_other, train_clean = (lib / name for name in LIBRISPEECH_SUBSETS)
@@ -303,10 +303,10 @@ def wav_bytes(pcm: np.ndarray, sample_rate: int = SAMPLE_RATE) -> bytes:
     return buf.getvalue()
 
 
-def _portable(path: Path, fixtures_root: Path) -> str:
+def _portable(path: Path, root: Path) -> str:
     """The path relative to the fixtures root (POSIX), else the bare file name: no machine-specific paths."""
     try:
-        return path.resolve().relative_to(fixtures_root.resolve()).as_posix()
+        return path.resolve().relative_to(root.resolve()).as_posix()
     except ValueError:
         return path.name
 

@@ -43,6 +43,13 @@ class LossConfig:
     template_kl: float = 0.1  # LAMBDA_CLIP_KL, batch KL of template-BP codes
     vae_kl: float = 0.1  # LAMBDA_KL of the pose VAE
     gan: float = 0.1  # LAMBDA_GAN: Speech2Gesture's LSGAN terms (generator and discriminator)
+    # Motion terms of the template variants (issue 12; 0 = off): L1 on frame-to-frame differences and on second
+    # differences, L1 between each clip's per-coordinate std over time (generated vs real), and the weight of
+    # Speech2Gesture's motion discriminator (shaped by the `discriminator` section) beside their regression.
+    velocity: float = 0.0
+    acceleration: float = 0.0
+    motion_std: float = 0.0
+    motion_gan: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -56,6 +63,7 @@ class TrainConfig:
     channels: int = 256  # generator / VAE width (the paper's 256)
     template_frames: int = 64  # frame-wise templates: frames per row (bp-frame only)
     vae_checkpoint: str = ""  # sdt-vae: the trained pose VAE whose code table gives the templates
+    init_from: str = ""  # a model file whose weights start this run (same variant family and width; fine-tuning)
     seed: int = 0
     max_steps: int = 0  # stop after this many optimiser steps (0: run every epoch); for smoke runs
     validate_every: int = 1  # epochs
@@ -64,7 +72,7 @@ class TrainConfig:
     data: DataConfig = field(default_factory=DataConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     loss: LossConfig = field(default_factory=LossConfig)
-    discriminator: MotionDiscriminatorConfig = field(default_factory=MotionDiscriminatorConfig)  # s2g
+    discriminator: MotionDiscriminatorConfig = field(default_factory=MotionDiscriminatorConfig)  # s2g, motion_gan
     abd: AudioBodyDynamicsConfig = field(default_factory=AudioBodyDynamicsConfig)  # abd
     moglow: MoGlowConfig = field(default_factory=MoGlowConfig)  # moglow
 
@@ -75,6 +83,12 @@ class TrainConfig:
             raise ConfigError("batch_size must be at least 2 (the template KL needs batch statistics)")
         if self.epochs < 1:
             raise ConfigError("epochs must be at least 1")
+        motion = (self.loss.velocity, self.loss.acceleration, self.loss.motion_std, self.loss.motion_gan)
+        if min(motion) < 0:
+            raise ConfigError("loss weights velocity, acceleration, motion_std and motion_gan must be >= 0")
+        if any(motion) and self.variant not in ("none", "bp", "bp-frame", "sdt-vae"):
+            raise ConfigError("velocity, acceleration, motion_std and motion_gan are for the template variants (none, "
+                              f"bp, bp-frame, sdt-vae), not {self.variant}")
         if self.variant == "sdt-vae" and not self.vae_checkpoint:
             raise ConfigError("variant sdt-vae needs vae_checkpoint: the pose VAE trained on the same train split")
 

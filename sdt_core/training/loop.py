@@ -28,6 +28,7 @@ from ..errors import CheckpointError, ConfigError, DataError
 from ..evaluation.metrics import l2_distance, lip_sync_error
 from ..formats.atomic import atomic_write
 from ..formats.checkpoint import load_model, save_model
+from ..models.motion_discriminator import MotionDiscriminator, lsgan_discriminator_loss
 from ..models.registry import generator_kwargs
 from ..models.sdt import SDTModel
 from .baseline_modules import baseline_training_module, build_baseline, pose_dropout_mask
@@ -93,6 +94,26 @@ def _vae_table(cfg: TrainConfig, num_templates: int) -> torch.Tensor | None:
     return vae.template_table()
 
 
+def init_weights(model: SDTModel, path: str | Path) -> list[str]:
+    """Start ``model`` from the weights of the model file ``path`` (fine-tuning): every tensor of the same name is
+    copied, the speaker statistics stay those of the new data. Returns the names copied; a tensor of the same name
+    but another shape (another width, another table size) is an error."""
+    source = load_model(path).state_dict()
+    target = model.state_dict()
+    misfits = sorted(k for k, v in source.items() if k in target and target[k].shape != v.shape)
+    if misfits:
+        raise CheckpointError(f"{path}: its weights do not fit this model (another width or table size?): "
+                              f"{misfits[:4]}")
+    copied = [k for k in source if k in target]
+    with torch.no_grad():
+        for key in copied:
+            target[key].copy_(source[key])
+    skipped = sorted(set(target) - set(copied))
+    if skipped:
+        log.warning("init_from %s: %d tensors kept their fresh values: %s", path, len(skipped), skipped[:8])
+    return copied
+
+
 def _optimiser(model: SDTModel,
                cfg: TrainConfig) -> tuple[torch.optim.Adam, torch.optim.lr_scheduler.MultiStepLR]:
     table = [model.templates.table] if model.templates is not None and model.templates.table.requires_grad else []
@@ -105,17 +126,65 @@ def _optimiser(model: SDTModel,
     return opt, sched
 
 
+@dataclass
+class Adversary:
+    """The motion discriminator of a template variant's GAN run (``loss.motion_gan`` > 0) with its own optimiser
+    and schedule; it steps after the generator, as the reference's does, and its state goes into the checkpoints
+    (it is never part of the model file)."""
+
+    disc: MotionDiscriminator
+    opt: torch.optim.Optimizer
+    sched: torch.optim.lr_scheduler.LRScheduler
+
+    @classmethod
+    def build(cls, cfg: TrainConfig, num_points: int, device: torch.device) -> Adversary | None:
+        if not cfg.loss.motion_gan or cfg.variant in ("vae", *BASELINES):
+            return None
+        disc = MotionDiscriminator(num_points, cfg.discriminator).to(device).train()
+        opt = torch.optim.Adam(disc.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
+        sched = torch.optim.lr_scheduler.MultiStepLR(opt, milestones=list(cfg.optim.milestones),
+                                                     gamma=cfg.optim.gamma)
+        return cls(disc, opt, sched)
+
+    def step(self, real: torch.Tensor, fake: torch.Tensor, weight: float) -> float:
+        """One discriminator update on a real and a (detached) generated batch; returns its loss."""
+        self.opt.zero_grad(set_to_none=True)
+        loss: torch.Tensor = weight * lsgan_discriminator_loss(self.disc(real), self.disc(fake.detach()))
+        torch.autograd.backward(loss)
+        if dist.is_initialized() and dist.get_world_size() > 1:
+            for p in self.disc.parameters():
+                if p.grad is not None:
+                    dist.all_reduce(p.grad)
+                    p.grad /= dist.get_world_size()
+        self.opt.step()
+        return float(loss.item())
+
+    def state_dict(self) -> dict:
+        return {"discriminator": self.disc.state_dict(), "disc_optimizer": self.opt.state_dict(),
+                "disc_scheduler": self.sched.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        if "discriminator" not in state:
+            raise CheckpointError("the checkpoint has no discriminator state, but the run trains with "
+                                  "loss.motion_gan > 0")
+        self.disc.load_state_dict(state["discriminator"])
+        self.opt.load_state_dict(state["disc_optimizer"])
+        self.sched.load_state_dict(state["disc_scheduler"])
+
+
 def _state_path(run: Path, epoch: int, batch: int) -> Path:
     return run / "checkpoints" / f"epoch{epoch:03d}-batch{batch:05d}"
 
 
 def save_state(run: Path, model: SDTModel, opt: torch.optim.Optimizer, sched: torch.optim.lr_scheduler.LRScheduler,
-               cfg: TrainConfig, epoch: int, batch: int, step: int) -> Path:
-    """Model file (our format) + optimiser/schedule state; ``last.json`` names the newest pair."""
+               cfg: TrainConfig, epoch: int, batch: int, step: int, adversary: Adversary | None = None) -> Path:
+    """Model file (our format) + optimiser/schedule (and discriminator) state; ``last.json`` names the newest."""
     base = _state_path(run, epoch, batch)
     save_model(model, base.with_suffix(".safetensors"))
     state = {"version": STATE_VERSION, "epoch": epoch, "batch": batch, "step": step,
              "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "config": json.dumps(cfg.to_dict())}
+    if adversary is not None:
+        state.update(adversary.state_dict())
     atomic_write(base.with_suffix(".state.pt"), lambda f: torch.save(state, f))
     atomic_write(run / "checkpoints" / "last.json",
                  lambda f: f.write(json.dumps({"checkpoint": base.name, "epoch": epoch, "batch": batch,
@@ -215,6 +284,8 @@ def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dic
     if model is None:  # a fresh run
         model = build_baseline(cfg, train_set.stats) if cfg.variant in BASELINES else \
             build_model(cfg, len(train_set), train_set.stats, _vae_table(cfg, len(train_set)))
+        if cfg.init_from:
+            init_weights(model, cfg.init_from)
         if rt.is_main:
             run.mkdir(parents=True, exist_ok=True)
             atomic_write(run / "config.json", lambda f: f.write(json.dumps(cfg.to_dict(), indent=2).encode()))
@@ -222,12 +293,18 @@ def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dic
         raise CheckpointError(f"{run}: the checkpoint has {model.num_templates} templates but the training split "
                               f"now has {len(train_set)} usable clips; the data changed since the run started")
     model.to(rt.device).train()
-    module = baseline_training_module(model, cfg) if cfg.variant in BASELINES else training_module(model, cfg)
+    gen_cfg = model.config.generator
+    adversary = Adversary.build(cfg, gen_cfg.num_points if gen_cfg is not None and model.generator else 121,
+                                rt.device)
+    module = baseline_training_module(model, cfg) if cfg.variant in BASELINES else \
+        training_module(model, cfg, adversary.disc if adversary else None)
     opt, sched = _optimiser(model, cfg)
     epoch, skip, step = 0, 0, 0
     if state is not None:
         opt.load_state_dict(state["optimizer"])
         sched.load_state_dict(state["scheduler"])
+        if adversary is not None:
+            adversary.load_state_dict(state)
         epoch, skip, step = state["epoch"], state["batch"], state["step"]
     wrapped: nn.Module = module
     if rt.world_size > 1:
@@ -264,6 +341,8 @@ def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dic
             opt.zero_grad(set_to_none=True)
             losses.total.backward()
             opt.step()
+            if adversary is not None:  # the discriminator steps after the generator, as the reference's does
+                d_loss = adversary.step(batch["poses"].to(rt.device), losses.pred, cfg.loss.motion_gan)
             step += 1
             batch_no += 1
             if rt.is_main:
@@ -272,13 +351,16 @@ def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dic
                     bar.set_postfix(loss=f"{losses.total.item():.4f}", clips_s=f"{rate:.1f}", epoch=epoch)
                     bar.update(1)
                 if step % cfg.log_every == 0 or step == 1:
-                    _log_line(run, {"step": step, "epoch": epoch, **losses.items(), "clips_per_s": rate,
-                                    "lr": opt.param_groups[0]["lr"]})
+                    extra_log = {"disc": d_loss} if adversary is not None else {}
+                    _log_line(run, {"step": step, "epoch": epoch, **losses.items(), **extra_log,
+                                    "clips_per_s": rate, "lr": opt.param_groups[0]["lr"]})
             if step >= total_steps:
                 break
         finished_epoch = batch_no >= steps_per_epoch
         if finished_epoch:
             sched.step()
+            if adversary is not None:
+                adversary.sched.step()
             epoch, skip = epoch + 1, 0
         else:
             skip = batch_no
@@ -290,7 +372,7 @@ def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dic
                     log.info("epoch %d: %s", epoch, record)
             if not finished_epoch or epoch % cfg.checkpoint_every == 0 or epoch == cfg.epochs or \
                     step >= total_steps:
-                save_state(run, model, opt, sched, cfg, epoch, skip, step)
+                save_state(run, model, opt, sched, cfg, epoch, skip, step, adversary)
         if dist.is_initialized():
             dist.barrier()
     if bar is not None:

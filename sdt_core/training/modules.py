@@ -11,6 +11,7 @@ from torch import nn
 from ..errors import ConfigError
 from ..keypoints import SpeakerStats
 from ..models.config import GeneratorConfig, ModelConfig, TemplateKind, VAEConfig
+from ..models.motion_discriminator import lsgan_generator_loss
 from ..models.sdt import SDTModel
 from ..models.template_bank import batch_kl
 from ..models.vae import PoseVAE
@@ -25,6 +26,7 @@ class Losses:
     l1: torch.Tensor
     kl: torch.Tensor
     extra: dict[str, torch.Tensor] = field(default_factory=dict)  # a family's own terms (GAN, NLL), logged too
+    pred: torch.Tensor | None = None  # the generated batch, for a separate discriminator's step (motion_gan)
 
     def items(self) -> dict[str, float]:
         return {"loss": self.total.item(), "l1": self.l1.item(), "kl": self.kl.item(),
@@ -68,12 +70,28 @@ def _gather(x: torch.Tensor) -> torch.Tensor:
     return torch.cat(all_gather(x), dim=0)
 
 
-class GeneratorTraining(nn.Module):
-    """Generator variants: L1 on normalised hierarchical poses, plus the batch KL of template-BP codes."""
+def motion_l1(pred: torch.Tensor, target: torch.Tensor, order: int) -> torch.Tensor:
+    """Mean absolute difference of the ``order``-th frame differences of ``(B, T, ...)`` sequences."""
+    for _ in range(order):
+        pred, target = pred[:, 1:] - pred[:, :-1], target[:, 1:] - target[:, :-1]
+    return (pred - target).abs().mean()
 
-    def __init__(self, model: SDTModel, cfg: TrainConfig) -> None:
+
+def motion_std_l1(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Mean absolute difference of each clip's per-coordinate standard deviation over time, ``(B, T, ...)``:
+    how much a clip moves, whatever the phase of the motion (a regression that hedges moves too little)."""
+    return (pred.std(dim=1) - target.std(dim=1)).abs().mean()
+
+
+class GeneratorTraining(nn.Module):
+    """Generator variants: L1 on normalised hierarchical poses, plus the batch KL of template-BP codes, plus the
+    optional motion terms (``loss.velocity``, ``acceleration``, ``motion_std``) and the adversarial term of a
+    motion discriminator (``loss.motion_gan``; the discriminator steps on its own, in the loop)."""
+
+    def __init__(self, model: SDTModel, cfg: TrainConfig, discriminator: nn.Module | None = None) -> None:
         super().__init__()
         self.model, self.cfg = model, cfg
+        self.discriminator = discriminator
 
     def forward(self, audio: torch.Tensor, poses: torch.Tensor, clip_index: torch.Tensor) -> Losses:
         mel = self.model.mel(audio)  # (B, 80, 427)
@@ -84,7 +102,22 @@ class GeneratorTraining(nn.Module):
         kl = l1.new_zeros(())
         if template is not None and self.cfg.variant in ("bp", "bp-frame"):
             kl = batch_kl(_gather(template))  # over the global batch, so 1 and N processes agree
-        return Losses(self.cfg.loss.l1 * l1 + self.cfg.loss.template_kl * kl, l1, kl)
+        weights = self.cfg.loss
+        extra: dict[str, torch.Tensor] = {}
+        if weights.velocity:
+            extra["velocity"] = motion_l1(pred, poses, 1)
+        if weights.acceleration:
+            extra["acceleration"] = motion_l1(pred, poses, 2)
+        if weights.motion_std:
+            extra["motion_std"] = motion_std_l1(pred, poses)
+        if weights.motion_gan and self.discriminator is not None:
+            extra["adv"] = lsgan_generator_loss(self.discriminator(pred))
+        total = weights.l1 * l1 + weights.template_kl * kl
+        for key, weight in (("velocity", weights.velocity), ("acceleration", weights.acceleration),
+                            ("motion_std", weights.motion_std), ("adv", weights.motion_gan)):
+            if key in extra:
+                total = total + weight * extra[key]
+        return Losses(total, l1, kl, extra, pred=pred)
 
 
 class VAETraining(nn.Module):
@@ -112,5 +145,7 @@ class VAETraining(nn.Module):
         return Losses(self.cfg.loss.l1 * l1 + self.cfg.loss.vae_kl * kl, l1, kl)
 
 
-def training_module(model: SDTModel, cfg: TrainConfig) -> nn.Module:
-    return VAETraining(model, cfg) if cfg.variant == "vae" else GeneratorTraining(model, cfg)
+def training_module(model: SDTModel, cfg: TrainConfig, discriminator: nn.Module | None = None) -> nn.Module:
+    if cfg.variant == "vae":
+        return VAETraining(model, cfg)
+    return GeneratorTraining(model, cfg, discriminator)

@@ -7,7 +7,7 @@ import pytest
 from sdt_core.data import DATA_DIR, DEFAULT_MODEL
 from sdt_core.dataset.prepare import PrepareConfig, prepare_speaker
 from sdt_core.dataset.torch_data import ClipDataset
-from sdt_core.evaluation.report import JoinedClips, evaluate_model
+from sdt_core.evaluation.report import EvalSettings, JoinedClips, evaluate_model
 from sdt_core.formats.checkpoint import load_model
 from sdt_core.synthetic.build import build_benchmark
 from tests.conftest import FIXTURES
@@ -36,7 +36,8 @@ def test_heldout_metrics_match_the_model_card(tmp_path):
     vae = load_model(DATA_DIR / "benchmark_vae.safetensors")
     held = [ClipDataset(tmp_path / "data", "heldout", split, stats=model.speaker) for split in ("train", "dev")]
 
-    row = evaluate_model(model, JoinedClips(held, model.speaker), vae, name="default").as_dict()
+    settings = EvalSettings(diversity_samples=1)
+    row = evaluate_model(model, JoinedClips(held, model.speaker), vae, settings=settings, name="default").as_dict()
     expected = card["heldout"][card["model"]]
     assert row["clips"] == expected["clips"]
     for key in ("L2", "E_lip", "FTD"):

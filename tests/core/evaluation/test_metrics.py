@@ -75,3 +75,34 @@ def test_bad_metric_inputs_are_named():
         metrics.frechet_template_distance(np.full((4, 3), np.nan), np.zeros((4, 3)))
     with pytest.raises(KeypointError, match="at least two"):
         metrics.frechet_template_distance(np.zeros((1, 3)), np.zeros((4, 3)))
+
+
+def test_l1div_and_diversity_on_known_signals():
+    """L1Div of a still clip is 0 and of a square wave ±a on every coordinate is 2a per point; the diversity of
+    identical samples is 0 and of samples offset by (c, c) is 2c per point for every pair."""
+    still = np.ones((3, 64, 121, 2))
+    assert metrics.l1_div(still) == 0.0
+    a = 5.0
+    square = np.where((np.arange(64) // 8) % 2 == 0, a, -a)[None, :, None, None] * np.ones((2, 64, 121, 2))
+    assert metrics.l1_div(square) == pytest.approx(2 * a)
+    rng = np.random.default_rng(0)
+    base = rng.normal(size=(4, 64, 121, 2))
+    assert metrics.pairwise_diversity(np.stack([base, base, base])) == 0.0
+    c = 3.0
+    assert metrics.pairwise_diversity(np.stack([base, base + c])) == pytest.approx(2 * c)
+    assert metrics.pairwise_diversity(np.stack([base, base + c, base + 2 * c])) == pytest.approx(2 * c * 4 / 3)
+    with pytest.raises(KeypointError, match="samples >= 2"):
+        metrics.pairwise_diversity(base[None])
+
+
+def test_lip_energy_correlation_follows_the_audio():
+    """An opening that follows the frame energy correlates fully, one that ignores it not at all."""
+    rng = np.random.default_rng(1)
+    frames = 60
+    gains = np.repeat(np.where(np.arange(frames // 6) % 2 == 0, 0.3, 0.003), 6)  # loud and quiet stretches
+    bounds = np.arange(frames + 1) * 16000 // 15  # frame f = samples [f·16000 // 15, (f+1)·16000 // 15)
+    audio = np.concatenate([g * rng.standard_normal(b - a) for g, a, b in zip(gains, bounds[:-1], bounds[1:],
+                                                                                strict=True)])
+    db = 20 * np.log10(gains)
+    assert metrics.lip_energy_correlation(db - db.min(), audio) > 0.99
+    assert abs(metrics.lip_energy_correlation(rng.normal(size=frames), audio)) < 0.4

@@ -32,11 +32,16 @@ RIGS = FIXTURES / "rigs"
 
 @functools.cache
 def synthetic_keypoints() -> np.ndarray:
-    """The benchmark speaker on ARCTIC a0007: ``(60, 121, 2)`` at 15 fps."""
-    from sdt_core.audio.decode import load_audio
-    from sdt_core.synthetic.speaker import synthesize_speaker
+    """The benchmark speaker on ARCTIC a0007: ``(60, 121, 2)`` at 15 fps.
 
-    take = synthesize_speaker(load_audio(SPEECH / "arctic" / "arctic_a0007.wav"), 0)
+    Its head turns in the image plane only (``HeadMotion(yaw=0, pitch=0)``, as the version-1 speaker's did), so
+    that the face tests can take the eye line's tilt as the true roll and any pitch as an error.
+    """
+    from sdt_core.audio.decode import load_audio
+    from sdt_core.synthetic.speaker import HeadMotion, synthesize_speaker
+
+    take = synthesize_speaker(load_audio(SPEECH / "arctic" / "arctic_a0007.wav"), 0,
+                              head=HeadMotion(yaw=0.0, pitch=0.0))
     return from_openpose137(np.swapaxes(take.pose, 1, 2)).astype(np.float64)
 
 

@@ -65,8 +65,8 @@ def _frame_db(audio: np.ndarray) -> np.ndarray:
 
 def _mixed_segments(n: int) -> list[StyleSegment]:
     """Three segments that change hand and rest pose, so that transitions are exercised too."""
-    styles = [Style("right", 1.5, "low", -8.0, 0.6), Style("left", 1.5, "raised", 8.0, 0.6),
-              Style("both", 0.6, "clasped", 0.0, 0.15)]
+    styles = [Style("right", 1.5, "low", -8.0, 0.6, "sweep", 1.4), Style("left", 1.5, "raised", 8.0, 0.6, "point"),
+              Style("both", 0.6, "clasped", 0.0, 0.15, "frame", 0.7)]
     cuts = [0, n // 3, 2 * n // 3, n]
     return [StyleSegment(cuts[i], cuts[i + 1], styles[i]) for i in range(3)]
 
@@ -127,35 +127,47 @@ def test_points_stay_in_the_image_and_out_of_the_undetected_corner(speech_a: np.
 
 
 def test_frame_to_frame_motion_is_bounded(speech_a: np.ndarray) -> None:
-    """At 15 fps no wrist moves more than 40 px between frames, and the face no more than 20 px."""
+    """At 15 fps no wrist moves more than 60 px between frames (0.18 shoulder widths: about 1 m/s, a fast stroke of
+    the largest, most energetic style), and the face no more than 20 px."""
     n = len(speech_a) * FPS // SAMPLE_RATE
     pts = _points(synthesize_speaker(speech_a, 9, segments=_mixed_segments(n)).pose)
     step = np.linalg.norm(np.diff(pts, axis=0), axis=-1)
-    assert step[:, [R_WRIST, L_WRIST]].max() < 40.0
+    assert step[:, [R_WRIST, L_WRIST]].max() < 60.0
     assert step[:, 9:79].max() < 20.0
     assert step[:, [R_WRIST, L_WRIST]].max() > 3.0  # and it does move
 
 
 def test_styles_are_visible_in_the_motion(speech_a: np.ndarray) -> None:
-    """The labelled dominant hand moves most, 'both' moves both alike, and 'raised' holds a wrist highest."""
-    def wrist_stats(style: Style) -> tuple[np.ndarray, np.ndarray]:
+    """Every hidden style factor shows in the motion: the dominant hand moves most and 'both' moves both hands
+    alike; the rest pose sets where the hands are held ('raised' highest, 'sides' lowest and widest); a larger
+    amplitude and a higher energy move the hands more; a preferred 'point' or 'sweep' reaches further out than
+    'beat'. (Version 2: the idle hand joins two-handed strokes and holds, so the dominant hand leads by ~1.4x, no
+    longer the 2x of the version-1 speaker.)"""
+    def wrist_stats(style: Style) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         pts = _points(synthesize_speaker(speech_a, 4, segments=style).pose)
         wrists = pts[:, [R_WRIST, L_WRIST]]
         energy = (np.diff(wrists, axis=0) ** 2).sum(-1).mean(0)  # (right, left) mean squared speed
-        return energy, wrists[..., 1].mean(0)  # mean wrist heights (image y, down)
+        return energy, wrists[..., 1].mean(0), np.abs(wrists[..., 0]).max(0)  # heights (image y, down), reach
 
-    right, _ = wrist_stats(Style("right", 1.0, "low", 0.0, 0.4))
-    left, _ = wrist_stats(Style("left", 1.0, "low", 0.0, 0.4))
-    both, _ = wrist_stats(Style("both", 1.0, "low", 0.0, 0.4))
-    assert right[0] > 2 * right[1]
-    assert left[1] > 2 * left[0]
+    right, _, _ = wrist_stats(Style("right", 1.0, "low", 0.0, 0.4))
+    left, _, _ = wrist_stats(Style("left", 1.0, "low", 0.0, 0.4))
+    both, _, _ = wrist_stats(Style("both", 1.0, "low", 0.0, 0.4))
+    assert right[0] > 1.3 * right[1]
+    assert left[1] > 1.3 * left[0]
     assert 0.67 < both[0] / both[1] < 1.5
-    heights = {rest: wrist_stats(Style("right", 1.0, rest, 0.0, 0.4))[1][0] for rest in REST_POSES}
-    assert heights["raised"] + 50 < heights["clasped"] < heights["low"] - 50
-    # A larger amplitude moves the hands more.
-    small, _ = wrist_stats(Style("right", 0.6, "clasped", 0.0, 0.4))
-    large, _ = wrist_stats(Style("right", 1.5, "clasped", 0.0, 0.4))
+    held = {rest: wrist_stats(Style("right", 1.0, rest, 0.0, 0.4)) for rest in REST_POSES}
+    heights = {rest: stats[1][0] for rest, stats in held.items()}
+    assert heights["raised"] + 30 < heights["clasped"] < heights["low"] - 30 < heights["sides"] - 30
+    assert held["sides"][2][0] > held["clasped"][2][0] + 50
+    small, _, _ = wrist_stats(Style("right", 0.6, "clasped", 0.0, 0.4))
+    large, _, _ = wrist_stats(Style("right", 1.5, "clasped", 0.0, 0.4))
     assert large[0] > 2 * small[0]
+    calm, _, _ = wrist_stats(Style("right", 1.0, "clasped", 0.0, 0.4, "beat", 0.7))
+    lively, _, _ = wrist_stats(Style("right", 1.0, "clasped", 0.0, 0.4, "beat", 1.4))
+    assert lively.sum() > 1.3 * calm.sum()
+    reach = {form: wrist_stats(Style("right", 1.0, "low", 0.0, 0.6, form))[2][0]
+             for form in ("beat", "point", "sweep")}
+    assert reach["point"] > reach["beat"] + 20 and reach["sweep"] > reach["beat"] + 20
 
 
 def test_yin_finds_the_pitch_of_a_200_hz_tone() -> None:
@@ -239,7 +251,7 @@ def test_build_writes_the_documented_raw_videos(tmp_path: Path) -> None:
         for prev, nxt in itertools.pairwise(labels):
             assert prev["end_frame"] == nxt["start_frame"]
         assert all(set(seg) == {"start_frame", "end_frame", "dominant_hand", "amplitude", "rest_pose", "head_tilt",
-                                "gesture_rate"} for seg in labels)
+                                "gesture_rate", "preferred_form", "energy"} for seg in labels)
         assert labels == styles["videos"][vid]["segments"]
         with wave.open(str(out / f"{vid}.wav"), "rb") as w:
             assert (w.getnchannels(), w.getsampwidth(), w.getframerate()) == (1, 2, 16000)

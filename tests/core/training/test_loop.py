@@ -166,3 +166,57 @@ def test_bad_clips_are_skipped_and_reported_never_trained_on(tmp_path, data_root
     assert bad.name in caplog.text and clips[1].name in caplog.text
     with pytest.raises(DataError, match="fewer than one batch"):
         train(_cfg(root, tmp_path / "run2", "variant=none", "batch_size=512"), progress=False)
+
+
+def test_motion_losses_on_known_sequences():
+    """The velocity and acceleration terms are the L1 of first and second frame differences; the motion-std term
+    compares how much each coordinate moves, whatever its phase."""
+    from sdt_core.training.modules import motion_l1, motion_std_l1
+
+    t = torch.arange(6, dtype=torch.float64)
+    pred = (t**2)[None, :, None]  # velocity 1, 3, 5, 7, 9; acceleration 2
+    target = (2 * t)[None, :, None]  # velocity 2; acceleration 0
+    assert motion_l1(pred, target, 1).item() == pytest.approx(np.mean(np.abs([1 - 2, 3 - 2, 5 - 2, 7 - 2, 9 - 2])))
+    assert motion_l1(pred, target, 2).item() == pytest.approx(2.0)
+    wave = torch.sin(torch.linspace(0, 6.28, 64, dtype=torch.float64))[None, :, None]
+    assert motion_std_l1(wave.roll(16, dims=1), wave).item() == pytest.approx(0.0, abs=1e-3)  # phase does not count
+    assert motion_std_l1(0.5 * wave, wave).item() == pytest.approx(0.5 * wave.std().item())
+    with pytest.raises(ConfigError, match="template variants"):
+        load_config(None, ["variant=vae", "loss.motion_gan=0.1"])
+
+
+def test_velocity_acceleration_and_discriminator_train_and_resume_exactly(tmp_path, data_root):
+    """A run with the velocity, acceleration, motion-std and adversarial terms logs them and the discriminator's
+    loss, and a run stopped mid-epoch and resumed (discriminator and its optimiser restored) ends bit-identical."""
+    extra = ("variant=bp", "epochs=1", "loss.velocity=0.5", "loss.acceleration=0.25", "loss.motion_std=0.5",
+             "loss.motion_gan=0.1", "discriminator.channels=16,32,64", "max_steps=10")
+    straight = train(_cfg(data_root, tmp_path / "a", *extra), progress=False)
+    records = [r for r in _metrics(tmp_path / "a") if "l1" in r]
+    terms = {"velocity", "acceleration", "motion_std", "adv", "disc"}
+    assert len(records) == 10 and all(terms <= set(r) for r in records)
+    assert all(np.isfinite([r["disc"], r["adv"]]).all() for r in records)
+    train(_cfg(data_root, tmp_path / "b", *extra[:-1], "max_steps=4"), progress=False)
+    resumed = train(None, resume=tmp_path / "b", overrides={"max_steps": "10"}, progress=False)
+    a, b = _weights(straight), _weights(resumed)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    state = torch.load(next((tmp_path / "b" / "checkpoints").glob("*.state.pt")), weights_only=True)
+    assert "discriminator" in state and "disc_optimizer" in state
+
+
+def test_init_from_starts_a_run_from_another_models_weights(tmp_path, data_root):
+    """``init_from`` copies every weight of the same name (fine-tuning); a model of another width is refused."""
+    from sdt_core.dataset.torch_data import ClipDataset
+    from sdt_core.errors import CheckpointError
+    from sdt_core.training.loop import init_weights
+    from sdt_core.training.modules import build_model
+
+    source = train(_cfg(data_root, tmp_path / "src", "variant=bp", "epochs=1", "max_steps=2"), progress=False)
+    train_set = ClipDataset(data_root, "spk", "train")
+    fresh = build_model(_cfg(data_root, tmp_path / "x", "variant=bp"), len(train_set), train_set.stats)
+    copied = init_weights(fresh, source)
+    weights = _weights(source)
+    assert "templates.table" in copied and all(torch.equal(fresh.state_dict()[k], weights[k]) for k in copied)
+    wide = build_model(_cfg(data_root, tmp_path / "y", "variant=none", "channels=32"), len(train_set),
+                       train_set.stats)
+    with pytest.raises(CheckpointError, match="do not fit"):
+        init_weights(wide, source)

@@ -1,0 +1,274 @@
+"""Training that keeps the motion (issue 12): variants side by side on benchmark speaker v2, the same data and budget.
+
+    python experiments/motion_training.py WORK --fixtures ../shared/fixtures [--stage all|data|train|report]
+                                          [--only NAME ...] [--slot 0|1 --slots 2]
+
+Steps, each skipped when its output exists, so a stopped run continues where it stopped (an interrupted training
+resumes from its last checkpoint with ``sdt train --resume``, bit-identically):
+
+1. build the benchmark from every LibriSpeech fixture with speaker v2, the four readers of ``paper_claims.py``
+   held out entirely (seed 1 for them, seed 0 for the rest), and prepare both (clips every 10 frames);
+2. train the pose VAE (the FTD features, shipped as ``benchmark_vae.safetensors``);
+3. train every variant of :data:`VARIANTS` (template-BP, Adam 3e-4 held constant, batch 32) for its number of
+   optimiser steps, the width-64 ones fine-tuning the version-1 default model (``WORK/init_v1_default.safetensors``,
+   a copy of the model this experiment replaces); a variant that continues another (``from_run``) copies that
+   run's folder at its end and resumes it to more steps, so "longer" is exactly the same run trained on;
+4. evaluate each on the held-out readers (both splits) and on the dev split with every measure of ``sdt evaluate``;
+   write ``WORK/motion_report.json`` and ``WORK/motion_runs.md`` (the table of ``docs/motion_training.md``) and
+   apply the selection rule of ``docs/training.md``.
+
+Training wall times are measured around each ``sdt train`` call (summed over resumes) and stored in
+``runs/NAME/timing.json``; the machine is shared, so they are indicative, while the step counts are exact. Each
+training process uses one thread (``OMP_NUM_THREADS=1``: on an oversubscribed machine two threads per process ran
+2x slower per step); ``--slot K --slots N`` trains every N-th variant, so N processes can share the work.
+Long runs: start it under ``nice -n 10`` in the background with its output in a log file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+HELD_OUT = ("533", "3080", "2609", "3005")  # the held-out readers of experiments/paper_claims.py
+STRIDE = 10
+STEPS = 200  # the common budget of optimiser steps (batch 32: 1.5 epochs of the 4,146 training clips)
+# Width-64 variants start from the version-1 default model (the same architecture and 4,146-row template table:
+# the same clips of the same speech, the speaker changed), so that the short budget goes into the new motion.
+INIT = "init_v1_default.safetensors"
+EPOCHS = 40  # far beyond STEPS, so that the learning rate stays constant and a run can be continued exactly
+BASE = ("--set=variant=bp", "--set=optim.lr=0.0003", f"--set=optim.milestones={EPOCHS}", "--set=log_every=10",
+        "--set=batch_size=32", f"--set=epochs={EPOCHS}", "--set=validate_every=1000")
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A training recipe: width, optimiser steps, loss overrides (``--set`` pairs), and optionally the run it
+    continues (same recipe, more steps)."""
+
+    name: str
+    channels: int
+    steps: int
+    sets: tuple[str, ...] = ()
+    note: str = ""
+    from_run: str = ""
+
+
+VEL = ("loss.velocity=1.0", "loss.acceleration=1.0")
+VARIANTS: tuple[Variant, ...] = (
+    Variant("l1-w64", 64, STEPS, note="L1 + template KL (the old default's losses)"),
+    Variant("vel-w64", 64, STEPS, VEL, "+ velocity and acceleration L1"),
+    Variant("gan-w64", 64, STEPS, ("loss.motion_gan=0.1",), "+ Speech2Gesture's motion discriminator (LSGAN, 0.1)"),
+    Variant("std-vel-gan-w64", 64, STEPS, (*VEL, "loss.motion_std=1.0", "loss.motion_gan=0.1"),
+            "+ velocity, acceleration, per-clip motion-std matching and the discriminator"),
+    Variant("l1-w128", 128, STEPS, note="wider: width 128, the same steps (about 3x the time), from scratch"),
+    Variant("l1-w64-long", 64, 3 * STEPS, note="longer: l1-w64 continued to 3x the steps (about w128's time)",
+            from_run="l1-w64"),
+)
+
+
+def sdt(*args: str) -> None:
+    print("+ sdt", " ".join(args), flush=True)
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    subprocess.run([sys.executable, "-m", "sdt_core", *args], check=True, env=env)
+
+
+def build(work: Path, speech: Path) -> None:
+    from sdt_core.synthetic.build import build_benchmark, default_speech_files
+
+    files = default_speech_files(speech)
+    readers = sorted({Path(f).name.split("-")[0] for f in files})
+    main = [r for r in readers if r not in HELD_OUT]
+    if not (work / "raw_main" / "styles.json").is_file():
+        build_benchmark(work / "raw_main", seed=0, speakers=main, fixtures_root=speech, progress=True)
+    if not (work / "raw_heldout" / "styles.json").is_file():
+        build_benchmark(work / "raw_heldout", seed=1, speakers=list(HELD_OUT), fixtures_root=speech, progress=True)
+    for raw, speaker in (("raw_main", "benchmark"), ("raw_heldout", "heldout")):
+        if not (work / "data" / speaker / "stats.json").is_file():
+            sdt("prepare", str(work / raw), "--root", str(work / "data"), "--speaker", speaker, "--stride",
+                str(STRIDE), "--idle-clips", str(-(-65 // STRIDE)), "-q")
+
+
+def _timed(run: Path, *args: str) -> None:
+    start = time.perf_counter()
+    sdt(*args)
+    timing = run / "timing.json"
+    done = json.loads(timing.read_text())["seconds"] if timing.is_file() else 0.0
+    timing.write_text(json.dumps({"seconds": done + time.perf_counter() - start}))
+
+
+def train_one(work: Path, name: str, sets: list[str], steps: int = 0, writes: str = "") -> Path:
+    """Train (or resume) ``runs/NAME`` to its end (``steps`` optimiser steps when given); returns the model file.
+
+    ``writes`` is the model file name the run's own config produces, when it is not NAME (a continued copy)."""
+    run = work / "runs" / name
+    final = run / f"{name}.safetensors"
+    if final.is_file() and (not steps or _steps(run) >= steps):
+        return final
+    final.unlink(missing_ok=True)
+    if (run / "checkpoints" / "last.json").is_file():
+        more = [f"--set=max_steps={steps}"] if steps else []
+        _timed(run, "train", "-q", "--resume", str(run), *more)
+    else:
+        run.mkdir(parents=True, exist_ok=True)
+        more = [f"--set=max_steps={steps}"] if steps else []
+        _timed(run, "train", "-q", f"--set=name={name}", f"--set=out_dir={run}", *sets, *more)
+    if writes:
+        (run / f"{writes}.safetensors").replace(final)
+    return final
+
+
+def train_vae(work: Path) -> Path:
+    return train_one(work, "vae", ["--set=variant=vae", f"--set=data.root={work / 'data'}",
+                                   "--set=data.speaker=benchmark", "--set=epochs=2", "--set=channels=64",
+                                   "--set=optim.lr=0.0003", "--set=optim.milestones=1", "--set=log_every=10",
+                                   "--set=validate_every=1000"])
+
+
+def train_variant(work: Path, v: Variant) -> Path:
+    run = work / "runs" / v.name
+    if v.from_run and not run.exists():
+        base = work / "runs" / v.from_run
+        if not (base / f"{v.from_run}.safetensors").is_file():
+            raise SystemExit(f"{v.name} continues {v.from_run}, which has not finished yet")
+        shutil.copytree(base, run)  # the same run, continued in a folder of its own
+        (run / f"{v.from_run}.safetensors").unlink()
+    sets = [*BASE, f"--set=data.root={work / 'data'}", "--set=data.speaker=benchmark",
+            f"--set=channels={v.channels}", *[f"--set={s}" for s in v.sets]]
+    if v.channels == 64:
+        sets.append(f"--set=init_from={work / INIT}")
+    return train_one(work, v.name, sets, v.steps, writes=v.from_run)
+
+
+def _seconds(run: Path) -> float:
+    """Training wall time: timing.json, or (a run trained outside this script's timer) from config to model file."""
+    timing = run / "timing.json"
+    if timing.is_file():
+        return json.loads(timing.read_text())["seconds"]
+    models = sorted(run.glob("*.safetensors"))
+    return models[0].stat().st_mtime - (run / "config.json").stat().st_mtime if models else math.nan
+
+
+def _steps(run: Path) -> int:
+    last = json.loads((run / "checkpoints" / "last.json").read_text())
+    return int(last["step"])
+
+
+def report(work: Path, names: list[str]) -> dict:
+    """Evaluate every finished variant on the held-out readers and the dev split; apply the selection rule."""
+    from sdt_core.dataset.torch_data import ClipDataset
+    from sdt_core.evaluation.report import EvalSettings, JoinedClips, evaluate_model, real_clips, reference_rows
+    from sdt_core.formats.checkpoint import load_model
+
+    data = work / "data"
+    train = ClipDataset(data, "benchmark", "train")
+    dev = ClipDataset(data, "benchmark", "dev", stats=train.stats)
+    held = JoinedClips([ClipDataset(data, "heldout", s, stats=train.stats) for s in ("train", "dev")], train.stats)
+    vae = load_model(work / "runs" / "vae" / "vae.safetensors")
+    settings = EvalSettings()
+    real_held, real_dev = real_clips(held), real_clips(dev)
+    out: dict = {"train_clips": len(train), "dev_clips": len(dev), "heldout_clips": len(held), "runs": {},
+                 "reference": {"heldout": [r.as_dict() for r in reference_rows(real_held, settings)],
+                               "dev": [r.as_dict() for r in reference_rows(real_dev, settings)]}}
+    by_name = {v.name: v for v in VARIANTS}
+    for name in names:
+        run = work / "runs" / name
+        if not (run / f"{name}.safetensors").is_file():
+            continue
+        model = load_model(run / f"{name}.safetensors")
+        v = by_name[name]
+        out["runs"][name] = {
+            "channels": v.channels, "steps": _steps(run), "seconds": _seconds(run), "from_run": v.from_run,
+            "note": v.note, "sets": list(v.sets),
+            "heldout": evaluate_model(model, held, vae, settings=settings, name=name, real=real_held).as_dict(),
+            "dev": evaluate_model(model, dev, vae, settings=settings, name=name, real=real_dev).as_dict()}
+        print(name, json.dumps(out["runs"][name]["heldout"]), flush=True)
+    out["choice"] = choose(out["runs"])
+    return out
+
+
+def choose(runs: dict) -> dict:
+    """The selection rule of docs/training.md, on the held-out rows."""
+    if not runs:
+        return {}
+    rows = {n: r["heldout"] for n, r in runs.items()}
+    best_lip = min(r["E_lip"] for r in rows.values())
+    lips_ok = {n for n, r in rows.items() if r["E_lip"] <= 1.1 * best_lip}
+    band = {n for n in lips_ok if all(0.85 <= rows[n][k] <= 1.15 for k in ("std_ratio", "speed_ratio"))}
+    if band:
+        name = min(band, key=lambda n: rows[n]["FTD"])
+        why = (f"motion ratios in 0.85-1.15 and E_lip within 10 % of the best ({best_lip:.4f}); lowest FTD "
+               f"({rows[name]['FTD']:.3f}) of the {len(band)} eligible")
+        return {"model": name, "eligible": sorted(band), "rule_met": True, "because": why}
+
+    def worst(n: str) -> float:
+        return max(abs(math.log(rows[n][k])) for k in ("std_ratio", "speed_ratio"))
+
+    name = min(lips_ok, key=worst)
+    why = (f"no variant has both motion ratios in 0.85-1.15; among those with E_lip within 10 % of the best, "
+           f"{name} has the ratios closest to 1 (std {rows[name]['std_ratio']:.2f}, speed "
+           f"{rows[name]['speed_ratio']:.2f})")
+    return {"model": name, "eligible": [], "rule_met": False, "because": why}
+
+
+def _cell(x: float, digits: int) -> str:
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
+
+
+def markdown(rep: dict) -> str:
+    """The runs table: one line per variant on the held-out readers, the reference rows below."""
+    head = ("| variant | width | steps | train time | L2 | E_lip | FTD | wrist std % | speed % | std ratio "
+            "| speed ratio | BC | diversity | L1Div |")
+    lines = [head, "|---|---:|---:|---:|" + "---:|" * 10]
+    for name, r in rep["runs"].items():
+        h = r["heldout"]
+        lines.append(f"| {name} | {r['channels']} | {r['steps']} | {r['seconds'] / 60:.0f} min | "
+                     f"{h['L2']:.2f} | {h['E_lip']:.4f} | {h['FTD']:.2f} | {h['wrist_std']:.2f} | "
+                     f"{h['wrist_speed']:.2f} | {h['std_ratio']:.2f} | {h['speed_ratio']:.2f} | {h['BC']:.3f} | "
+                     f"{h['diversity']:.2f} | {h['L1Div']:.2f} |")
+    for ref in rep["reference"]["heldout"]:
+        lines.append(f"| *{ref['model']}* | | | | | | | {_cell(ref['wrist_std'], 2)} | {_cell(ref['wrist_speed'], 2)} "
+                     f"| | | {_cell(ref['BC'], 3)} | {_cell(ref['diversity'], 2)} | {_cell(ref['L1Div'], 2)} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("work", type=Path)
+    parser.add_argument("--fixtures", type=Path, required=True,
+                        help="folder holding speech/librispeech/ (here: ../shared/fixtures)")
+    parser.add_argument("--stage", choices=("all", "data", "train", "report"), default="all")
+    parser.add_argument("--only", nargs="*", help="variant names to train/report (default: all, in order)")
+    parser.add_argument("--slot", type=int, default=0, help="train the variants k with k %% slots == slot")
+    parser.add_argument("--slots", type=int, default=1)
+    args = parser.parse_args()
+    args.work.mkdir(parents=True, exist_ok=True)
+    names = args.only or [v.name for v in VARIANTS]
+    if args.stage in ("all", "data", "train"):
+        build(args.work, args.fixtures)
+    if args.stage in ("all", "train"):
+        if args.slot == 0:
+            train_vae(args.work)
+        for k, v in enumerate(VARIANTS):
+            if v.name in names and k % args.slots == args.slot:
+                if v.from_run:  # wait for the run it continues (another slot may be training it)
+                    while not (args.work / "runs" / v.from_run / f"{v.from_run}.safetensors").is_file():
+                        time.sleep(60)
+                train_variant(args.work, v)
+    if args.stage in ("all", "report"):
+        rep = report(args.work, names)
+        (args.work / "motion_report.json").write_text(json.dumps(rep, indent=2))
+        (args.work / "motion_runs.md").write_text(markdown(rep))
+        print(markdown(rep))
+        print(json.dumps(rep["choice"], indent=2))
+
+
+if __name__ == "__main__":
+    main()
