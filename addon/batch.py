@@ -1,13 +1,14 @@
 """Headless batch: one take per speech file on a character, with .usd / .blend outputs and a JSON summary.
 
     blender -b [scene.blend] --python addon/batch.py -- --audio a.wav [--audio b.wav ...] --rig NAME_OR_FILE
-            --out DIR [--map FILE_OR_NAME] [--template SPEC] [--seed N] [--fps 24] [--usd] [--blend] ...
+            --out DIR [--map FILE_OR_NAME] [--template SPEC] [--seed N] [--fps 24] [--usd] [--blend] [--preview] ...
     python -m addon.batch --audio a.wav --rig default --out DIR [--scene scene.blend] ...   (bpy as a module)
 
 ``--rig`` is ``default`` (the bundled character), an object in the scene, or a rig file (.blend, .fbx, .glb,
 .gltf) imported once. Every speech file starts from the same prepared scene (reloaded per file), gets one new action
 through the add-on's own operator (``sdt.generate_gestures``) and, on request, ``OUT/<stem>.usd`` (the SDT UsdSkel
-writer, or Blender's own with ``--usd-writer blender`` on 4.1+) and ``OUT/<stem>.blend``. ``OUT/summary.json``
+writer, or Blender's own with ``--usd-writer blender`` on 4.1+), ``OUT/<stem>.blend`` and ``OUT/<stem>.mp4`` (the
+2-D preview with the speech, ``sdt.preview_2d``). ``OUT/summary.json``
 lists every file's result. The exit status is 0 when every file worked, 1 when any failed (the reasons on stderr),
 2 for bad arguments or a scene/rig that cannot be prepared. A failed file does not stop the others unless
 ``--fail-fast`` is given. The default model is used unless ``--model`` names another.
@@ -91,6 +92,8 @@ def parse_args(args: list[str]) -> argparse.Namespace:
     parser.add_argument("--blend", action="store_true", help="write OUT/<audio stem>.blend")
     parser.add_argument("--takes", action="store_true",
                         help="keep each take's 2-D keypoints as OUT/<audio stem>.take.npz (docs/take_format.md)")
+    parser.add_argument("--preview", action="store_true",
+                        help="write OUT/<audio stem>.mp4: the take's 2-D skeleton video with its speech")
     parser.add_argument("--fail-fast", action="store_true", help="stop at the first failed file")
     parser.add_argument("--python", default="", metavar="PYTHON",
                         help="the core's Python for a Blender without torch (default: discovered)")
@@ -276,6 +279,13 @@ def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: st
     entry: dict = {"action": action.name, "frames": [start, end], "outputs": {}}
     if args.takes:
         entry["outputs"]["take"] = str(out / f"{stem}.take.npz")
+    if args.preview:
+        target = out / f"{stem}.mp4"
+        try:
+            bpy.ops.sdt.preview_2d(output=str(target))
+        except RuntimeError as exc:  # the operator's ERROR report
+            raise BatchError(str(exc).removeprefix("Error: ").strip()) from exc
+        entry["outputs"]["preview"] = str(target)
     if args.usd:
         usd_export = _module("usd.export")
         target = out / f"{stem}.usd"

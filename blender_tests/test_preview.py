@@ -18,6 +18,7 @@ from pathlib import Path
 import bpy
 from helpers import REPO
 from test_addon import AUDIO, AddonTestCase
+from test_batch import run_batch
 
 PROBE = """import json, sys, av
 with av.open(sys.argv[1]) as f:
@@ -85,6 +86,15 @@ class PreviewTest(AddonTestCase):
         settings.preview_renderer = "SKELETON"
         assert "2-D preview failed" in _refusal()  # the core reads the take and says what is wrong with it
         assert sorted(p.name for p in folder.iterdir()) == ["kept.take.npz"]
+
+    def test_the_batch_writes_each_takes_preview(self):
+        folder = self.character()
+        proc = run_batch(["--audio", str(AUDIO), "--rig", "default", "--out", str(folder), "--preview"])
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        take = json.loads((folder / "summary.json").read_text())["takes"][0]
+        assert take["outputs"]["preview"] == str(folder / "arctic_a0007.mp4"), take
+        facts = _probe(take["outputs"]["preview"])
+        assert facts["frames"] == 60, facts
 
 
 if __name__ == "__main__":

@@ -72,8 +72,9 @@ def _existing(path: str, what: str) -> str:
     return full
 
 
-def preview_request(context: bpy.types.Context) -> PreviewRequest:
-    """The panel's preview as a ``PreviewRequest`` (the video's path chosen here: a new name in the folder)."""
+def preview_request(context: bpy.types.Context, output: str = "") -> PreviewRequest:
+    """The panel's preview as a ``PreviewRequest``: the video at ``output`` (the batch's), else a new name in the
+    panel's folder."""
     from sdt_core.worker.protocol import PreviewRequest
 
     settings = get_scene_settings(context.scene)
@@ -89,13 +90,14 @@ def preview_request(context: bpy.types.Context) -> PreviewRequest:
         source = _existing(settings.preview_photo, "photo")
         weights = _existing(settings.preview_weights, "renderer file")
     stem = Path(take).name.removesuffix(".npz").removesuffix(".take")
-    folder = video_folder(settings)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise PreviewSettingsError(f"cannot make the preview folder {folder}: {exc}") from exc
-    output = unique_path(folder, f"{stem} {renderer}", ".mp4")
-    return PreviewRequest(take=take, output=str(output), audio=audio, renderer=renderer, source=source,
+    if not output:
+        folder = video_folder(settings)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise PreviewSettingsError(f"cannot make the preview folder {folder}: {exc}") from exc
+        output = str(unique_path(folder, f"{stem} {renderer}", ".mp4"))
+    return PreviewRequest(take=take, output=bpy.path.abspath(output), audio=audio, renderer=renderer, source=source,
                           weights=weights)
 
 
@@ -104,6 +106,11 @@ class SDT_OT_preview_2d(bpy.types.Operator):
 
     bl_idname = "sdt.preview_2d"
     bl_label = "2-D preview"
+
+    output: bpy.props.StringProperty(
+        name="Output", default="", options={"HIDDEN", "SKIP_SAVE"}, subtype="FILE_PATH",
+        description="Write the video here (.mp4, replaced whole) instead of a new name in the panel's folder: for "
+                    "scripts and the batch")
 
     _timer = None
     _job: Job | None = None
@@ -118,7 +125,7 @@ class SDT_OT_preview_2d(bpy.types.Operator):
 
     def _start(self, context: bpy.types.Context) -> bool:
         try:
-            request = preview_request(context)
+            request = preview_request(context, self.output)
         except PreviewSettingsError as exc:
             self.report({"ERROR"}, str(exc))
             return False
