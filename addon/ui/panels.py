@@ -73,9 +73,8 @@ class SDT_PT_generate(bpy.types.Panel):
         col.prop(settings, "smoothing", slider=True)
         col.prop(settings, "start_frame")
         col.prop(settings, "action_name", text="Action")
-        row = layout.row(align=True)
-        row.operator("sdt.generate_gestures", icon="PLAY_SOUND")
-        row.operator("sdt.preview_2d", icon="FILE_MOVIE")  # the current take as a video (the 2-D preview panel)
+        layout.operator("sdt.generate_gestures", icon="PLAY_SOUND")
+        layout.operator("sdt.preview_2d", icon="FILE_MOVIE")  # the current take as a video (2-D preview panel)
         layout.operator("sdt.export_usd", icon="EXPORT")
 
 
