@@ -23,12 +23,17 @@ from sdt_core.errors import SdtError
 from .names import guess_roles, match_key, strip_prefix
 from .roles import (
     AMOUNTS,
+    ARM_L,
+    ARM_R,
     AXES,
     AXIS_DEFAULTS,
     AXIS_GROUPS,
+    FINGER_JOINTS,
+    FINGERS,
     ROLE_SET,
     ROLES,
     SIDES,
+    TORSO,
     axis_group,
     missing_required,
     side_of,
@@ -289,6 +294,17 @@ class Detection:
     score: float
     fit: float
     scores: tuple[tuple[str, float], ...] = ()
+    absent: tuple[str, ...] = ()  # roles the map names a bone for that the rig does not have
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """What the user should hear before baking: bones the chosen map expects and the rig lacks."""
+        if not self.absent or self.rigmap is None:
+            return ()
+        shown = ", ".join(f"{role} ({self.rigmap.bones[role]!r})" for role in self.absent[:6])
+        more = f" and {len(self.absent) - 6} more" if len(self.absent) > 6 else ""
+        return (f"rig map {self.name!r} names {len(self.absent)} bone(s) the armature does not have: {shown}{more}; "
+                "those parts will not move",)
 
     @property
     def ok(self) -> bool:
@@ -344,10 +360,11 @@ def _detection(name: str, rigmap: RigMap | None, mapped: dict[str, str], by_patt
                scores: tuple[tuple[str, float], ...] = ()) -> Detection:
     ordered = {role: mapped[role] for role in ROLES if role in mapped}
     fit = (len(ordered) - len(by_pattern)) / len(rigmap.bones) if rigmap else 0.0
+    absent = tuple(role for role in rigmap.bones if role not in ordered) if rigmap else ()
     return Detection(name=name, rigmap=rigmap, mapped=MappingProxyType(ordered), by_pattern=frozenset(by_pattern),
                      missing=tuple(role for role in ROLES if role not in ordered),
                      missing_required=missing_required(ordered), score=round(score, 3), fit=round(fit, 3),
-                     scores=scores)
+                     scores=scores, absent=absent)
 
 
 def _fill(mapped: dict[str, str], guessed: Mapping[str, str]) -> set[str]:
@@ -391,3 +408,36 @@ def detect_map(bone_names: Iterable[str], maps: Mapping[str, RigMap] | None = No
         return _detection(key, None, mapped, set(mapped), score, scores)
     filled = _fill(mapped, guessed)
     return _detection(key, best, mapped, filled, score + PATTERN * len(filled), scores)
+
+
+# Role chains from the torso outwards: in each, a later role's bone must not be an ancestor of an earlier one's.
+_CHAINS: Final = (
+    TORSO, ("neck", "head"), ARM_L, ARM_R,
+    *((f"hand.{side}", *(f"{finger}.{joint}.{side}" for joint in FINGER_JOINTS))
+      for side in SIDES for finger in FINGERS),
+)
+
+
+def _ancestors(bone: str, parents: Mapping[str, str | None]) -> set[str]:
+    seen: set[str] = set()
+    parent = parents.get(bone)
+    while parent is not None and parent not in seen:
+        seen.add(parent)
+        parent = parents.get(parent)
+    return seen
+
+
+def check_order(mapped: Mapping[str, str], parents: Mapping[str, str | None], source: str) -> None:
+    """Raise :class:`RigMapError` when the rig's hierarchy contradicts the roles: a forearm above its upper arm.
+
+    ``mapped`` is role -> the rig's bone (``Detection.mapped``), ``parents`` bone -> its parent's name (None at
+    the root). A map with two roles swapped would bake every frame onto the wrong bones without any error; a
+    rig whose chain bones are merely unrelated (a flat hierarchy) is accepted.
+    """
+    for chain in _CHAINS:
+        present = [role for role in chain if role in mapped]
+        for i, upper in enumerate(present):
+            for lower in present[i + 1:]:
+                if mapped[lower] in _ancestors(mapped[upper], parents):
+                    raise _fail(source, f"{upper} ({mapped[upper]!r}) hangs below {lower} ({mapped[lower]!r}) in "
+                                        "the armature: the map has the two swapped or names the wrong bones")

@@ -13,6 +13,15 @@ class KeypointError(SdtError):
     """Keypoint arrays or statistics of the wrong shape or content."""
 
 
+class TakeError(SdtError):
+    """A take (generated keypoints plus their provenance) or take file that is malformed, out of bounds or unsafe."""
+
+
+class OutputError(SdtError, OSError):
+    """A file that cannot be written: an unwritable or missing folder, a full disk, a path under a regular file,
+    or a target that is one of the run's inputs. Also an :class:`OSError`, for callers that catch those."""
+
+
 class CheckpointError(SdtError):
     """A model file that is missing, malformed, of an unknown version, or does not fit the model."""
 

@@ -296,15 +296,22 @@ def _cleanup_constraints_and_empties(obj: bpy.types.Object, state: _State) -> No
 
 def resolve_rigmap(armature_obj: bpy.types.Object, mode: str = "AUTO", builtin: str = "",
                    path: str = "") -> Detection:
-    """The rig map of an armature as a ``rigs.rigmap.Detection``: detected, a built-in one by name, or a file."""
-    from rigs.rigmap import builtin_maps, detect_map, load_map, match_map
+    """The rig map of an armature as a ``rigs.rigmap.Detection``: detected, a built-in one by name, or a file.
+
+    A map whose roles contradict the armature's hierarchy (a forearm above its upper arm) raises RigMapError.
+    """
+    from rigs.rigmap import builtin_maps, check_order, detect_map, load_map, match_map
 
     names = [b.name for b in armature_obj.data.bones]
     if mode == "BUILTIN":
         maps = builtin_maps()
         if builtin not in maps:
             raise BridgeError(f"no built-in rig map {builtin!r}; built-in maps: {', '.join(sorted(maps))}")
-        return match_map(maps[builtin], names)
-    if mode == "FILE":
-        return match_map(load_map(bpy.path.abspath(path)), names)
-    return detect_map(names)
+        detection = match_map(maps[builtin], names)
+    elif mode == "FILE":
+        detection = match_map(load_map(bpy.path.abspath(path)), names)
+    else:
+        detection = detect_map(names)
+    parents = {b.name: b.parent.name if b.parent else None for b in armature_obj.data.bones}
+    check_order(detection.mapped, parents, detection.rigmap.source if detection.rigmap else detection.name)
+    return detection

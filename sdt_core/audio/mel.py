@@ -22,8 +22,8 @@ def _hz_to_mel(f: float) -> float:
 def mel_filterbank(cfg: AudioConfig) -> torch.Tensor:
     """HTK triangular filters, ``(n_fft // 2 + 1, n_mels)``, unnormalised (torchaudio ``norm=None``)."""
     n_freqs = cfg.n_fft // 2 + 1
-    all_freqs = torch.linspace(0, cfg.sample_rate // 2, n_freqs)
-    m_pts = torch.linspace(_hz_to_mel(cfg.f_min), _hz_to_mel(cfg.f_max), cfg.n_mels + 2)
+    all_freqs = torch.linspace(0, cfg.sample_rate // 2, n_freqs, device="cpu")
+    m_pts = torch.linspace(_hz_to_mel(cfg.f_min), _hz_to_mel(cfg.f_max), cfg.n_mels + 2, device="cpu")
     f_pts = 700.0 * (10 ** (m_pts / 2595.0) - 1.0)
     f_diff = f_pts[1:] - f_pts[:-1]  # (n_mels + 1,)
     slopes = f_pts[None, :] - all_freqs[:, None]  # (n_freqs, n_mels + 2)
@@ -38,7 +38,10 @@ class MelSpectrogram(nn.Module):
     def __init__(self, cfg: AudioConfig | None = None) -> None:
         super().__init__()
         self.cfg = cfg or AudioConfig()
-        self.register_buffer("window", torch.hann_window(self.cfg.win_length, periodic=True), persistent=False)
+        # Built on the CPU even inside a ``meta`` device context (the weight checks build models there): these
+        # buffers are small, computed from the config and never loaded, and meta kernels for them cost seconds.
+        window = torch.hann_window(self.cfg.win_length, periodic=True, device="cpu")
+        self.register_buffer("window", window, persistent=False)
         self.register_buffer("fb", mel_filterbank(self.cfg), persistent=False)
 
     def forward(self, wave: torch.Tensor) -> torch.Tensor:

@@ -82,10 +82,13 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def cmd_import_reference(args: argparse.Namespace) -> int:
     from ..data import SPEAKER_STATS
+    from ..formats.atomic import check_can_write, check_not_input
     from ..formats.checkpoint import save_model
     from ..formats.reference_import import load_reference
     from ..keypoints import load_reference_speaker_stats
 
+    inputs = [p for p in (args.checkpoint, args.vae, args.stats) if p]
+    check_can_write(check_not_input(args.output, inputs, "model file"))
     stats = None
     if args.speaker:
         stats = load_reference_speaker_stats(args.stats or SPEAKER_STATS, args.speaker)
@@ -99,12 +102,14 @@ def cmd_import_reference(args: argparse.Namespace) -> int:
 def cmd_preview(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from ..formats.atomic import check_not_input
     from ..render.preview import PreviewOptions, make_preview
 
     options = PreviewOptions(renderer=args.renderer, audio=args.audio, silent=args.no_audio, source=args.source,
                              source_keypoints=args.source_keypoints, weights=args.weights)
     takes = [Path(args.take), *map(Path, args.side_by_side or [])]
     out = Path(args.output) if args.output else takes[0].with_suffix(".mp4")
+    check_not_input(out, [*takes, *([args.audio] if args.audio else [])], "video")
     with tqdm(total=0, unit="frame", desc="drawing", disable=args.quiet, leave=False) as bar:
         def progress(done: int, total: int) -> None:
             bar.total = total

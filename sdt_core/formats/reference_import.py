@@ -18,10 +18,11 @@ from typing import Any, Literal
 import torch
 
 from ..audio.mel import mel_filterbank
-from ..errors import CheckpointError
+from ..errors import CheckpointError, ConfigError
 from ..keypoints import SpeakerStats
 from ..models.config import GeneratorConfig, ModelConfig, TemplateKind, VAEConfig
 from ..models.sdt import SDTModel
+from .weights_fit import check_finite, check_fit
 
 # (reference key pattern, our key); the suffix after the block name (conv.weight, norm.running_mean, ...) is kept.
 _GENERATOR_KEYS = [
@@ -56,9 +57,36 @@ def read_reference_state(path: str | Path) -> dict[str, torch.Tensor]:
         raise CheckpointError(f"cannot read {path} as a reference checkpoint (torch.load, weights_only): "
                               f"{exc}") from exc
     if not isinstance(ckpt, dict) or "model_state_dict" not in ckpt:
-        keys = sorted(ckpt) if isinstance(ckpt, dict) else type(ckpt).__name__
+        keys = sorted(map(str, ckpt))[:8] if isinstance(ckpt, dict) else type(ckpt).__name__
         raise CheckpointError(f"{path} is not a reference checkpoint: no 'model_state_dict' (found {keys})")
-    return {k.removeprefix("module."): v for k, v in ckpt["model_state_dict"].items()}
+    state = ckpt["model_state_dict"]
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path}: its model_state_dict is of type {type(state).__name__}, not a mapping of "
+                              "tensors")
+    for key, value in state.items():
+        if not isinstance(key, str):
+            raise CheckpointError(f"{path}: its model_state_dict has a key {_short(key)} of type "
+                                  f"{type(key).__name__}; tensor names are strings")
+        if not isinstance(value, torch.Tensor):
+            raise CheckpointError(f"{path}: {_short(key)} in its model_state_dict is of type "
+                                  f"{type(value).__name__}, not a tensor")
+    return {k.removeprefix("module."): v for k, v in state.items()}
+
+
+def _short(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _weight(state: dict[str, torch.Tensor], key: str, ndim: int, source: Path, what: str) -> torch.Tensor:
+    """``state[key]``, which must exist and be a convolution weight of ``ndim`` dimensions."""
+    if key not in state:
+        raise CheckpointError(f"{source} has no {what} weights ({key} missing): is it a {_KIND[what]} checkpoint?")
+    value = state[key]
+    if value.ndim != ndim:
+        raise CheckpointError(f"{source}: {key} is {tuple(value.shape)}; a convolution weight has {ndim} "
+                              "dimensions")
+    return value
 
 
 def _rename(state: dict[str, torch.Tensor], rules: list, source: Path) -> dict[str, torch.Tensor]:
@@ -88,23 +116,28 @@ def _check_mel_buffers(state: dict[str, torch.Tensor], source: Path) -> None:
                               "(n_fft 512, 80 HTK mels, 55-7500 Hz); this loader cannot reproduce it")
 
 
+_KIND = {"generator": "Voice2Pose", "pose VAE": "Pose2Pose"}
+
+
 def _generator_config(state: dict[str, torch.Tensor], source: Path) -> GeneratorConfig:
-    try:
-        e0 = state["netG.unet.e0.conv.weight"]
-        out = state["netG.decoder.4.weight"]
-    except KeyError as exc:
-        raise CheckpointError(f"{source} has no generator weights ({exc.args[0]} missing): is it a Voice2Pose "
-                              "checkpoint?") from exc
+    e0 = _weight(state, "netG.unet.e0.conv.weight", 3, source, "generator")
+    out = _weight(state, "netG.decoder.4.weight", 3, source, "generator")
     channels = e0.shape[0]
     norm: Literal["in", "bn"] = "bn" if "netG.unet.e0.norm.running_mean" in state else "in"
-    return GeneratorConfig(template_dim=e0.shape[1] - channels, channels=channels, num_points=out.shape[0] // 2,
-                           norm=norm)
+    try:
+        return GeneratorConfig(template_dim=e0.shape[1] - channels, channels=channels,
+                               num_points=out.shape[0] // 2, norm=norm)
+    except ConfigError as exc:
+        raise CheckpointError(f"{source}: its generator weights describe no usable generator: {exc}") from exc
 
 
-def _vae_config(state: dict[str, torch.Tensor], prefix: str) -> VAEConfig:
-    first = state[f"{prefix}.0.conv.weight"]
-    last = state[f"{prefix}.6.conv.weight"]
-    return VAEConfig(code_dim=last.shape[0] // 2, channels=first.shape[0], num_points=first.shape[1] // 2)
+def _vae_config(state: dict[str, torch.Tensor], prefix: str, source: Path) -> VAEConfig:
+    first = _weight(state, f"{prefix}.0.conv.weight", 3, source, "pose VAE")
+    last = _weight(state, f"{prefix}.6.conv.weight", 3, source, "pose VAE")
+    try:
+        return VAEConfig(code_dim=last.shape[0] // 2, channels=first.shape[0], num_points=first.shape[1] // 2)
+    except ConfigError as exc:
+        raise CheckpointError(f"{source}: its pose VAE weights describe no usable VAE: {exc}") from exc
 
 
 def load_reference(generator_ckpt: str | Path, vae_ckpt: str | Path | None = None, *,
@@ -128,7 +161,7 @@ def load_reference(generator_ckpt: str | Path, vae_ckpt: str | Path | None = Non
     gen_cfg = _generator_config(gen_state, generator_ckpt)
     weights = _rename(gen_state, _GENERATOR_KEYS, generator_ckpt)
     has_encoder = "pose_encoder.blocks.0.conv.weight" in gen_state
-    vae_cfg = _vae_config(gen_state, "pose_encoder.blocks") if has_encoder else None
+    vae_cfg = _vae_config(gen_state, "pose_encoder.blocks", generator_ckpt) if has_encoder else None
     kind: TemplateKind = "bp" if "templates.table" in weights else "none"
     vae_decoder = False
 
@@ -138,7 +171,7 @@ def load_reference(generator_ckpt: str | Path, vae_ckpt: str | Path | None = Non
         if "ae.encoder.blocks.0.conv.weight" not in vae_state:
             raise CheckpointError(f"{vae_ckpt} has no pose VAE weights: is it a Pose2Pose checkpoint?")
         vae_weights = _rename(vae_state, _VAE_KEYS, vae_ckpt)
-        vae_cfg = _vae_config(vae_state, "ae.encoder.blocks")
+        vae_cfg = _vae_config(vae_state, "ae.encoder.blocks", vae_ckpt)
         vae_decoder = True
         table = vae_weights.pop("templates.table", None)
         weights = {k: v for k, v in weights.items() if not k.startswith("pose_encoder.")}
@@ -150,30 +183,27 @@ def load_reference(generator_ckpt: str | Path, vae_ckpt: str | Path | None = Non
         raise CheckpointError(f"{generator_ckpt} is an SDT-VAE generator: its templates live in the Pose2Pose "
                               "checkpoint, pass it as vae_ckpt (the reference's AE_CHECKPOINT)")
     table = weights.get("templates.table")
-    if table is not None and table.shape[1] != gen_cfg.template_dim:
-        raise CheckpointError(f"template table is {tuple(table.shape)} but the generator takes "
+    if table is not None and (table.ndim != 2 or table.shape[1] != gen_cfg.template_dim):
+        raise CheckpointError(f"{generator_ckpt}: its template table is {tuple(table.shape)} but the generator takes "
                               f"{gen_cfg.template_dim}-d templates")
-    config = ModelConfig(
-        name=name or generator_ckpt.stem, template_kind=kind,
+    config = _config(generator_ckpt, name=name or generator_ckpt.stem, template_kind=kind,
         num_templates=int(table.shape[0]) if table is not None else 0,
         generator=gen_cfg, vae=vae_cfg, vae_decoder=vae_decoder,
         speaker=speaker.to_flat() if speaker is not None else None,
         notes=f"imported from reference checkpoint {generator_ckpt.name}"
-              + (f" + {vae_ckpt.name}" if vae_ckpt is not None else ""),
-    )
+              + (f" + {vae_ckpt.name}" if vae_ckpt is not None else ""))
+    # shapes and kinds are checked on a model without memory before the real one is built
+    source = generator_ckpt if vae_ckpt is None else f"{generator_ckpt} + {vae_ckpt}"
+    check_fit(config, {k: (tuple(v.shape), v.is_floating_point()) for k, v in weights.items()}, source)
+    check_finite(weights, source)
     model = SDTModel(config)
-    _load_strict(model, weights, generator_ckpt)
+    own = model.state_dict()
+    model.load_state_dict({k: v.to(own[k].dtype) for k, v in weights.items()}, strict=True)
     return model.eval()
 
 
-def _load_strict(model: SDTModel, weights: dict[str, Any], source: Path) -> None:
-    own = model.state_dict()
-    missing = sorted(set(own) - set(weights))
-    extra = sorted(set(weights) - set(own))
-    if missing or extra:
-        raise CheckpointError(f"{source}: weights do not fit the model; missing {missing[:6]}, unexpected {extra[:6]}")
-    for key, value in weights.items():
-        if own[key].shape != value.shape:
-            raise CheckpointError(f"{source}: {key} has shape {tuple(value.shape)}, the model expects "
-                                  f"{tuple(own[key].shape)}")
-    model.load_state_dict({k: v.to(own[k].dtype) for k, v in weights.items()}, strict=True)
+def _config(source: Path, **fields: Any) -> ModelConfig:
+    try:
+        return ModelConfig(**fields)
+    except ConfigError as exc:
+        raise CheckpointError(f"{source}: its weights describe no usable model: {exc}") from exc

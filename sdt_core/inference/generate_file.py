@@ -18,10 +18,12 @@ import torch
 from ..audio.decode import audio_sha256, probe_audio, stream_probed
 from ..data import resolve_model_path
 from ..errors import CheckpointError, ConfigError
+from ..formats.atomic import check_can_write, check_not_input
 from ..formats.checkpoint import load_model, model_id
 from ..formats.take_file import Take, save_take
 from ..models.registry import generator_kwargs, is_stochastic
 from ..models.sdt import SDTModel
+from .keypoint_check import check_generated
 from .template_choice import TemplateChoice, resolve_template
 from .windows import WindowConfig, generate_normalised
 
@@ -114,6 +116,7 @@ def generate_take(model: SDTModel, audio_path: str | Path, *, template: Template
     normalised = generate_normalised(model, stream_probed(info, sample_rate=rates.sample_rate), resolved.vector,
                                      expected_samples=expected, windows=windows, progress=report, noise=noise)
     keypoints = model.to_pixels(normalised)  # (F, 121, 2)
+    check_generated(keypoints, model.speaker, model.config.name)
     if progress:
         progress(total, total)
     return Take(keypoints=keypoints, fps=float(rates.fps),
@@ -144,9 +147,13 @@ def generate_file(audio: str | Path, output: str | Path, *, model: str | Path | 
         template, seed, windows, temperature: as in :func:`generate_take`.
         fmt: ``"npz"`` or ``"json"``; None: from ``output``'s suffix.
         progress: ``progress(stage, done, total)`` for "loading model" and then "generating" (frames).
+
+    An ``output`` that is the audio or the model file, or that cannot be written, is refused (OutputError)
+    before the model is loaded.
     """
     report = progress or (lambda _stage, _done, _total: None)
     file = resolve_model_path(model or None)
+    check_can_write(check_not_input(output, [audio, file], "take file"))  # before any work, not after it
     report("loading model", 0, 1)
     loaded = models.get(file) if models is not None else load_model_file(file)
     take = generate_take(loaded.model, audio, template=template, seed=seed, model_id=loaded.model_id,

@@ -1,19 +1,30 @@
 """Typed configuration of the model: one frozen dataclass per component, composed into :class:`ModelConfig`.
 
 A checkpoint stores ``ModelConfig.to_dict()``; :meth:`ModelConfig.from_dict` rebuilds it and rejects unknown keys,
-so that a typo or a file from another tool fails loudly instead of being ignored.
+so that a typo or a file from another tool fails loudly instead of being ignored. Every section checks its own
+fields when it is built (``__post_init__``): the type of each field, its allowed values, and a range for each size.
+The ranges only keep a config sane; the sizes a model file may ask for are bounded by its tensors
+(``formats.checkpoint``), which are checked before any model is built.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import math
+import types
+import typing
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from ..audio.rate import SAMPLE_RATE
-from ..errors import ConfigError
+from ..errors import ConfigError, SdtError
 from ..keypoints import NUM_POINTS
 from .baseline_configs import FAMILY_CONFIGS
+
+SPEECH_SAMPLE_RATE = SAMPLE_RATE  # Hz: the rate the speech decoder delivers; the only rate a model can be fed
+MAX_WIDTH = 4096  # channels of a generator or VAE (the paper's 256)
+MAX_TEMPLATE_DIM = 1024  # template / code size (the paper's 32)
 
 
 @dataclass(frozen=True)
@@ -29,6 +40,21 @@ class AudioConfig:
     f_min: float = 55.0  # Hz
     f_max: float = 7500.0  # Hz
 
+    def __post_init__(self) -> None:
+        _check_types(self, "audio")
+        if self.sample_rate != SPEECH_SAMPLE_RATE:
+            raise ConfigError(f"config field 'audio.sample_rate' must be {SPEECH_SAMPLE_RATE} (the rate speech "
+                              f"is decoded at), got {self.sample_rate}")
+        _check_range("audio.fps", self.fps, 1, 120)
+        _check_range("audio.n_fft", self.n_fft, 16, 8192)
+        _check_range("audio.win_length", self.win_length, 1, self.n_fft)
+        _check_range("audio.hop_length", self.hop_length, 1, self.n_fft)
+        _check_range("audio.n_mels", self.n_mels, 1, 512)
+        _check_range("audio.f_min", self.f_min, 0.0, self.sample_rate / 2)
+        _check_range("audio.f_max", self.f_max, self.f_min, self.sample_rate / 2)
+        if self.f_max == self.f_min:
+            raise ConfigError(f"config field 'audio.f_max' must be above f_min ({self.f_min}), got {self.f_max}")
+
 
 @dataclass(frozen=True)
 class GeneratorConfig:
@@ -39,6 +65,13 @@ class GeneratorConfig:
     num_points: int = NUM_POINTS  # the 121-point layout of keypoints.py
     norm: Literal["in", "bn"] = "in"
     leaky_slope: float = 0.2
+
+    def __post_init__(self) -> None:
+        _check_types(self, "generator")
+        _check_range("generator.template_dim", self.template_dim, 0, MAX_TEMPLATE_DIM)
+        _check_range("generator.channels", self.channels, 4, MAX_WIDTH)
+        _check_points("generator.num_points", self.num_points)
+        _check_range("generator.leaky_slope", self.leaky_slope, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -51,6 +84,14 @@ class VAEConfig:
     clip_frames: int = 64  # the decoder always produces this many frames
     norm: Literal["bn", "in"] = "bn"
     leaky_slope: float = 0.2
+
+    def __post_init__(self) -> None:
+        _check_types(self, "vae")
+        _check_range("vae.code_dim", self.code_dim, 1, MAX_TEMPLATE_DIM)
+        _check_range("vae.channels", self.channels, 4, MAX_WIDTH)
+        _check_points("vae.num_points", self.num_points)
+        _check_range("vae.clip_frames", self.clip_frames, 1, 100_000)
+        _check_range("vae.leaky_slope", self.leaky_slope, 0.0, 1.0)
 
 
 TemplateKind = Literal["none", "bp", "vae"]
@@ -74,11 +115,24 @@ class ModelConfig:
     family: Family = "sdt"  # which model family the weights belong to (the paper's baselines besides SDT)
     family_config: Any = None  # the family's own typed config (baseline_configs.FAMILY_CONFIGS); None: sdt
 
+    def __post_init__(self) -> None:
+        _check_types(self, "model")
+        if self.generator is None and self.vae is None:
+            raise ConfigError("a model config needs a generator, a pose VAE or both; it has neither")
+        _check_range("num_templates", self.num_templates, 0, 100_000_000)
+        _check_range("template_frames", self.template_frames, 0, 100_000)
+        if self.vae_decoder and self.vae is None:
+            raise ConfigError("vae_decoder is true but the config has no vae section")
+        if self.speaker is not None:
+            _check_speaker(self.speaker)
+
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ModelConfig:
+        if not isinstance(d, dict):
+            raise ConfigError(f"a model config must be a mapping, got {type(d).__name__}")
         d = dict(d)
         nested = {"audio": AudioConfig, "generator": GeneratorConfig, "vae": VAEConfig}
         for key, sub in nested.items():
@@ -98,8 +152,92 @@ def _build(cls: type, values: dict[str, Any], where: str) -> Any:
     known = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(values) - known)
     if unknown:
-        raise ConfigError(f"unknown config key(s) in {where!r}: {unknown}; known keys: {sorted(known)}")
+        raise ConfigError(f"unknown config key(s) in {where!r}: {_short(unknown)}; known keys: {sorted(known)}")
     try:
         return cls(**values)
     except TypeError as exc:
         raise ConfigError(f"bad config section {where!r}: {exc}") from exc
+
+
+def _short(value: Any) -> str:
+    """``repr(value)`` cut to 60 characters, so a hostile 50 MB string is never echoed back."""
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:57]}..."
+
+
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _fits(value: Any, hint: Any) -> bool:
+    """Whether ``value`` is of the annotated type ``hint`` (bool is not an int; an int is a float)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if hint is Any:  # checked by its own type (family_config: baseline_configs)
+        return True
+    if origin is Literal:
+        return any(value == a and type(value) is type(a) for a in args)
+    if origin in (typing.Union, types.UnionType):
+        return any(_fits(value, a) for a in args)
+    if hint is type(None):
+        return value is None
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if hint is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if origin is dict:
+        return isinstance(value, dict)
+    return isinstance(value, origin or hint)
+
+
+def _expected(hint: Any) -> str:
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in args)
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_expected(a) for a in args)
+    names = {bool: "true or false", int: "an integer", float: "a number", str: "a string", type(None): "null"}
+    if hint in names:
+        return names[hint]
+    return "a mapping" if origin is dict or dataclasses.is_dataclass(hint) else getattr(hint, "__name__", str(hint))
+
+
+def _check_types(obj: Any, where: str) -> None:
+    """Raise :class:`ConfigError` for the first field of ``obj`` whose value is not of its annotated type.
+
+    Numbers given as integers for float fields are stored as floats; non-finite floats are refused.
+    """
+    for name, hint in _hints(type(obj)).items():
+        value = getattr(obj, name)
+        label = name if where == "model" else f"{where}.{name}"
+        if not _fits(value, hint):
+            raise ConfigError(f"config field {label!r} must be {_expected(hint)}, got {_short(value)} "
+                              f"({type(value).__name__})")
+        if hint is float:
+            if not math.isfinite(value):
+                raise ConfigError(f"config field {label!r} must be finite, got {value}")
+            object.__setattr__(obj, name, float(value))
+
+
+def _check_range(label: str, value: float, lo: float, hi: float) -> None:
+    if not lo <= value <= hi:
+        raise ConfigError(f"config field {label!r} must be between {lo} and {hi}, got {value}")
+
+
+def _check_points(label: str, value: int) -> None:
+    if value != NUM_POINTS:
+        raise ConfigError(f"config field {label!r} must be {NUM_POINTS} (the sdt-121 keypoint layout), got {value}")
+
+
+def _check_speaker(speaker: dict[str, Any]) -> None:
+    """The speaker statistics must rebuild (242 finite means, positive spreads, a positive scale)."""
+    from ..keypoints import SpeakerStats
+
+    try:
+        SpeakerStats.from_dict(speaker)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"config field 'speaker' is not usable speaker statistics: {_short(exc)}") from exc
+    except SdtError as exc:
+        raise ConfigError(f"config field 'speaker' is not usable speaker statistics: {exc}") from exc

@@ -46,7 +46,8 @@ def draw_frame(points: np.ndarray, size: tuple[int, int] = (720, 1280), scale: f
     h, w = size
     cx, cy = centre if centre is not None else (w / 2, h * 0.42)
     canvas = np.full((h, w, 3), 255, np.uint8)
-    xy = np.asarray(points, np.float64) * scale + (cx, cy)
+    # far-off points are clipped (OpenCV's coordinates are 32-bit); the line still leaves the canvas the same way
+    xy = np.clip(np.asarray(points, np.float64) * scale + (cx, cy), -1e6, 1e6)
     for p0, p1, colour, thickness in _lines(xy):
         cv2.line(canvas, p0, p1, colour, thickness, cv2.LINE_AA)
     return canvas

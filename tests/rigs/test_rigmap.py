@@ -12,6 +12,7 @@ from rigs.rigmap import (
     MAPS_DIR,
     RigMapError,
     builtin_maps,
+    check_order,
     detect_map,
     dumps,
     load_map,
@@ -159,6 +160,40 @@ def test_mixamo_without_fingers_is_still_mixamo():
     detection = detect_map(names)
     assert detection.name == "mixamo" and detection.ok
     assert set(roles.FINGERS_L) | set(roles.FINGERS_R) <= set(detection.missing)
+
+
+def test_a_map_naming_bones_the_rig_lacks_warns():
+    """The mixamo map on a finger-less Mixamo rig says which of its bones are absent; a complete rig says nothing."""
+    mixamo = builtin_maps()["mixamo"]
+    names = [b for b in mixamo.bones.values() if "Hand" not in b or b.endswith("Hand")]
+    detection = match_map(mixamo, names)
+    assert detection.ok and len(detection.absent) == 30
+    (warning,) = detection.warnings
+    assert warning.startswith("rig map 'mixamo' names 30 bone(s) the armature does not have: thumb.01.L "
+                              "('mixamorig:LeftHandThumb1')") and warning.endswith("those parts will not move")
+    assert match_map(mixamo, list(mixamo.bones.values())).warnings == ()
+
+
+def _parents(key):
+    return {bone["name"]: bone["parent"] for bone in FIXTURE_BONES[key]["bones"]}
+
+
+@pytest.mark.parametrize("key", sorted(FIXTURE_MAPS))
+def test_fixture_rigs_keep_their_chains_in_order(key):
+    """Every fixture rig's hierarchy agrees with its map: no chain role hangs below a later one."""
+    check_order(detect_map(fixture_names(key)).mapped, _parents(key), key)
+    default = {bone.name: bone.parent for bone in skeleton()}
+    check_order(builtin_maps()["default"].bones, default, "default")
+
+
+@pytest.mark.parametrize(("upper", "lower"), [("upper_arm.L", "forearm.L"), ("forearm.R", "hand.R"),
+                                              ("spine", "chest"), ("index.01.L", "index.02.L")])
+def test_swapped_roles_are_refused_with_the_bones_named(upper, lower):
+    """A map with two chain roles swapped names both roles and bones instead of baking onto the wrong ones."""
+    mapped = dict(detect_map(fixture_names("genea_geneva_final")).mapped)
+    mapped[upper], mapped[lower] = mapped[lower], mapped[upper]
+    with pytest.raises(RigMapError, match=rf"rig map swapped: {upper} \({mapped[upper]!r}\) hangs below {lower}"):
+        check_order(mapped, _parents("genea_geneva_final"), "swapped")
 
 
 UNREAL = ["root", "pelvis", "spine_01", "spine_02", "spine_03", "neck_01", "head", "clavicle_l", "upperarm_l",

@@ -157,3 +157,33 @@ def test_bad_reference_files_are_reported(tmp_path):
         reference_import.load_reference(REFERENCE / "pose2pose_random.pth")
     with pytest.raises(CheckpointError, match="no pose VAE weights"):
         reference_import.load_reference(REFERENCE / "sdt_bp_random.pth", REFERENCE / "sdt_bp_random.pth")
+
+
+E0 = "module.netG.unet.e0.conv.weight"
+E3 = "module.netG.unet.e3.conv.weight"
+
+HOSTILE_STATES = {
+    "a value that is not a tensor": (lambda s: s.update({E0: 3}), "e0.conv.weight' in its model_state_dict is "
+                                     "of type int, not a tensor"),
+    "an integer key": (lambda s: s.update({5: torch.zeros(1)}), "has a key 5 of type int; tensor names are strings"),
+    "a 1-D weight": (lambda s: s.update({E0: s[E0].reshape(-1)}),
+                     r"e0.conv.weight is \(\d+,\); a convolution weight has 3 dimensions"),
+    "a 1-D template table": (lambda s: s.update({"module.clips_code": s["module.clips_code"].reshape(-1)}),
+                             "template table is"),
+    "weights that do not fit each other": (lambda s: s.update({E3: s[E3][:8]}),
+                                           r"down.3.conv.weight is \(8, 256, 4\), its config expects \(256, 256, 4\)"),
+    "a NaN weight": (lambda s: s[E0].view(-1).__setitem__(0, float("nan")), "holds 1 non-finite values"),
+}
+
+
+@pytest.mark.parametrize("case", list(HOSTILE_STATES))
+def test_hostile_reference_checkpoints_give_one_clear_line(tmp_path, case):
+    """A reference .pth with odd values, keys or shapes is refused with a CheckpointError naming the file."""
+    change, message = HOSTILE_STATES[case]
+    ckpt = torch.load(REFERENCE / "sdt_bp_random.pth", weights_only=True)
+    change(ckpt["model_state_dict"])
+    path = tmp_path / "hostile.pth"
+    torch.save(ckpt, path)
+    with pytest.raises(CheckpointError, match=message) as caught:
+        reference_import.load_reference(path)
+    assert str(path) in str(caught.value)
