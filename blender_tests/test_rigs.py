@@ -11,7 +11,7 @@ from mathutils import Vector
 from rigs.default_character import BLEND, BODY_NAME, NAME
 from rigs.default_character.build import COMMAND, build
 from rigs.default_character.skeleton import COLLECTIONS, arm_frame, mirror
-from rigs.rigmap import builtin_maps, detect_map
+from rigs.rigmap import RigMapError, builtin_maps, check_order, detect_map
 from rigs.roles import REQUIRED_ROLES
 
 
@@ -37,6 +37,10 @@ def _evaluated_coords(obj: bpy.types.Object) -> list[tuple[float, float, float]]
     return coords
 
 
+def _parents(obj: bpy.types.Object) -> dict[str, str | None]:
+    return {b.name: b.parent.name if b.parent else None for b in obj.data.bones}
+
+
 def _report(label: str, detection) -> None:
     missing = ", ".join(detection.missing) or "none"
     print(f"\n[detect] {label}: map={detection.name} score={detection.score} fit={detection.fit} "
@@ -57,6 +61,24 @@ class DefaultCharacterTest(BlenderTestCase):
             assert bone in bones, role
         detection = detect_map([b.name for b in bones])
         assert (detection.name, detection.fit, detection.by_pattern) == ("default", 1.0, frozenset()), detection
+
+    def test_a_map_with_arm_and_forearm_swapped_is_refused(self):
+        """The add-on's map resolution refuses a map file that swaps upper arm and forearm, naming both bones."""
+        import json
+        import shutil
+        import tempfile
+        from pathlib import Path
+
+        from addon.bake import bridge
+
+        data = json.loads((REPO / "rigs" / "maps" / "default.json").read_text())
+        data["bones"]["upper_arm.L"], data["bones"]["forearm.L"] = "forearm.L", "upper_arm.L"
+        folder = Path(tempfile.mkdtemp(prefix="sdt_swapped_"))
+        self.addCleanup(shutil.rmtree, folder, True)
+        (folder / "swapped.json").write_text(json.dumps(data))
+        with self.assertRaisesRegex(RigMapError, r"upper_arm.L \('forearm.L'\) hangs below forearm.L"):
+            bridge.resolve_rigmap(self.arm, "FILE", path=str(folder / "swapped.json"))
+        assert bridge.resolve_rigmap(self.arm).name == "default"
 
     def test_mesh_is_fully_skinned(self):
         """Every vertex is weighted to deforming bones (weights summing to 1) and the modifier drives the armature."""
@@ -135,6 +157,7 @@ class FixtureRigTest(BlenderTestCase):
         assert detection.fit == 1.0, f"map bones missing after import: {detection.missing}"
         for role in REQUIRED_ROLES & set(detection.mapped):
             assert detection.mapped[role] in bones
+        check_order(detection.mapped, _parents(armatures[0]), path)  # the imported hierarchy agrees with the map
 
     def test_genea_geneva(self):
         """The GENEA Geneva FBX imports and resolves to the genea_geneva map with every map bone present."""
@@ -180,6 +203,7 @@ class RigifyTest(BlenderTestCase):
         for role, control in detection.rigmap.controls.items():
             assert control in rig.pose.bones, role
         assert "IK_FK" in rig.pose.bones["upper_arm_parent.L"]
+        check_order(detection.mapped, _parents(rig), "rigify")  # DEF- chains with their twist segments
 
 
 class CommittedBlendTest(BlenderTestCase):

@@ -61,12 +61,17 @@ class ModelFile:
         if len(data) != entry.end - entry.start:
             raise CheckpointError(f"{self.path}: the file ended inside tensor {name}")
         if entry.dtype == "BF16":  # the upper half of a float32
-            bits = np.frombuffer(data, "<u2").astype(np.uint32) << 16
-            return bits.view(np.float32).reshape(entry.shape)
-        numpy_dtype = _DTYPES[entry.dtype][1]
-        if numpy_dtype is None:
-            raise CheckpointError(f"{self.path}: tensor {name} is {entry.dtype}; a float tensor is needed")
-        return np.frombuffer(data, numpy_dtype).astype(np.float32).reshape(entry.shape)
+            values = (np.frombuffer(data, "<u2").astype(np.uint32) << 16).view(np.float32)
+        else:
+            numpy_dtype = _DTYPES[entry.dtype][1]
+            if numpy_dtype is None:
+                raise CheckpointError(f"{self.path}: tensor {name} is {entry.dtype}; a float tensor is needed")
+            values = np.frombuffer(data, numpy_dtype).astype(np.float32)
+        bad = int((~np.isfinite(values)).sum())
+        if bad:  # as the torch loader: a NaN anywhere makes every output NaN
+            raise CheckpointError(f"{self.path}: {name} holds {bad} non-finite values (NaN or infinity) of "
+                                  f"{values.size}: the weights are damaged")
+        return values.reshape(entry.shape)
 
 
 def _header(path: Path, size: int) -> tuple[dict, int]:
@@ -85,6 +90,8 @@ def _header(path: Path, size: int) -> tuple[dict, int]:
         raw = f.read(n)
     try:
         header = json.loads(raw.decode("utf-8"))
+    except RecursionError:
+        raise CheckpointError(f"{path} is not an sdt-gestures model file: its header is nested too deeply") from None
     except (UnicodeDecodeError, ValueError) as exc:
         raise CheckpointError(f"{path} is not an sdt-gestures model file (safetensors): bad header: {exc}") from exc
     if not isinstance(header, dict):
@@ -136,6 +143,8 @@ def _config(path: Path, meta: object) -> ModelConfig:
         raise CheckpointError(f"{path} has format version {version}; this build reads version {FORMAT_VERSION}")
     try:
         return ModelConfig.from_dict(json.loads(meta["config"]))
+    except RecursionError:
+        raise CheckpointError(f"{path}: its stored config is nested too deeply") from None
     except (KeyError, TypeError, ValueError, ConfigError) as exc:
         raise CheckpointError(f"{path}: its stored config is unusable: {exc}") from exc
 

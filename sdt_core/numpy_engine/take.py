@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..formats.take_file import Take
+from ..inference.keypoint_check import check_generated
 from ..inference.template_choice import TemplateChoice, resolve_template
 from ..inference.window_plan import WindowConfig, generate_windows, run_padded
 from .model import NumpyModel
@@ -66,6 +67,7 @@ def generate_take(model: NumpyModel, audio_path: str | Path, *, template: Templa
     normalised = generate_normalised(model, speech.samples, resolved.vector, expected_samples=expected,
                                      windows=windows, progress=report)
     keypoints = model.to_pixels(normalised)  # (F, 121, 2)
+    check_generated(keypoints, model.speaker, model.config.name)
     if progress:
         progress(total, total)
     return Take(keypoints=keypoints, fps=float(fps),

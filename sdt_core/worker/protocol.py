@@ -44,23 +44,40 @@ def lifted_path(take_path: str | Path) -> Path:
     return Path(take_path).with_suffix(LIFTED_SUFFIX)
 
 
+MAX_PATH = 4096  # characters of a path field (Linux's PATH_MAX): a longer one is refused, never echoed back
+MAX_MESSAGE = 2000  # characters of an error reply; a longer message is cut
+
+
+def _short(value: Any) -> str:
+    """``repr(value)``, cut to 80 characters: a reply never echoes a huge field back."""
+    text = repr(value)
+    return text if len(text) <= 80 else f"{text[:60]}... ({len(text)} characters)"
+
+
 # --- field checks: each returns the value or raises ProtocolError naming the field ---------------------------
 
 def _text(value: Any, name: str, *, empty: bool = False) -> str:
     if not isinstance(value, str) or (not empty and not value):
-        raise ProtocolError(f"{name!r} must be a {'' if empty else 'non-empty '}string, got {value!r}")
+        raise ProtocolError(f"{name!r} must be a {'' if empty else 'non-empty '}string, got {_short(value)}")
     return value
+
+
+def _path(value: Any, name: str, *, empty: bool = False) -> str:
+    text = _text(value, name, empty=empty)
+    if len(text) > MAX_PATH:
+        raise ProtocolError(f"{name!r} is {len(text)} characters long; a path has at most {MAX_PATH}")
+    return text
 
 
 def _number(value: Any, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ProtocolError(f"{name!r} must be a finite number, got {value!r}")
+        raise ProtocolError(f"{name!r} must be a finite number, got {_short(value)}")
     return value
 
 
 def _seed(value: Any) -> int | None:
     if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
-        raise ProtocolError(f"'seed' must be an integer or null, got {value!r}")
+        raise ProtocolError(f"'seed' must be an integer or null, got {_short(value)}")
     return value
 
 
@@ -74,7 +91,7 @@ def _template(value: Any) -> TemplateChoice:
     """The choice as its spec string carries it (the JSON holds the spec, whose blend weight has 6 significant
     digits), so that a request survives its JSON unchanged and in-process runs blend exactly as the worker does."""
     if not isinstance(value, TemplateChoice):
-        raise ProtocolError(f"'template' must be a TemplateChoice, got {value!r}")
+        raise ProtocolError(f"'template' must be a TemplateChoice, got {_short(value)}")
     try:
         return TemplateChoice.parse(str(value))
     except TemplateError as exc:
@@ -86,7 +103,7 @@ def _keys(data: dict[str, Any], cls: type, required: tuple[str, ...]) -> None:
     known = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(data) - set(known))
     if unknown:
-        raise ProtocolError(f"unknown key(s) {unknown}; a {cls.task!r} request has {known}")
+        raise ProtocolError(f"unknown key(s) {_short(unknown)}; a {cls.task!r} request has {known}")
     missing = [key for key in required if key not in data]
     if missing:
         raise ProtocolError(f"{', '.join(repr(k) for k in missing)} missing")
@@ -111,9 +128,9 @@ class GenerateRequest:
     strength: float = 1.0  # lifting: motion amplitude about the mean pose
 
     def __post_init__(self) -> None:
-        _text(self.audio, "audio")
-        _text(self.output, "output")
-        _text(self.model, "model", empty=True)
+        _path(self.audio, "audio")
+        _path(self.output, "output")
+        _path(self.model, "model", empty=True)
         object.__setattr__(self, "template", _template(self.template))
         _seed(self.seed)
         _rig(self.rig)
@@ -155,8 +172,8 @@ class UsdRequest:
     output: str  # the USD file to write
 
     def __post_init__(self) -> None:
-        _text(self.scene, "scene")
-        _text(self.output, "output")
+        _path(self.scene, "scene")
+        _path(self.output, "output")
 
     def to_json(self) -> dict[str, Any]:
         return {"task": self.task, "scene": self.scene, "output": self.output}
@@ -211,7 +228,8 @@ def parse_request(data: Any, where: str | Path) -> Request:
     task = data.pop("task", TASK_GENERATE)
     kind = _REQUESTS.get(task) if isinstance(task, str) else None
     if kind is None:
-        raise ProtocolError(f"bad worker request {where}: unknown task {task!r}; expected one of {sorted(_REQUESTS)}")
+        raise ProtocolError(f"bad worker request {where}: unknown task {_short(task)}; expected one of "
+                            f"{sorted(_REQUESTS)}")
     try:
         return kind.from_json(data)
     except ProtocolError as exc:
@@ -274,7 +292,10 @@ class Failure:
     message: str
 
     def to_json(self) -> dict[str, Any]:
-        return {"error": self.message}
+        message = self.message
+        if len(message) > MAX_MESSAGE:
+            message = f"{message[:MAX_MESSAGE]}... ({len(message) - MAX_MESSAGE} more characters cut)"
+        return {"error": message}
 
 
 Reply = Progress | Result | Failure

@@ -54,17 +54,25 @@ class _IdleExit:
 
 
 def _answer(line: str) -> None:
-    """Handle one request line of the ``--serve`` loop; every outcome is a reply line, never an exception."""
-    request_id = None
+    """Handle one request line of the ``--serve`` loop; every outcome is a reply line, never an exception.
+
+    Only a line that is not JSON is a "bad request line"; a request with a wrong field is named by its field, and
+    any other failure is the core's, whatever its type.
+    """
     try:
         data = json.loads(line)
-        request_id = data.pop("id", None) if isinstance(data, dict) else None
+    except (ValueError, RecursionError) as exc:
+        _emit(Failure(f"bad request line: not JSON ({str(exc)[:200]})"))
+        return
+    request_id = data.pop("id", None) if isinstance(data, dict) else None
+    if not (request_id is None or isinstance(request_id, int)) or isinstance(request_id, bool):
+        _emit(Failure(f"bad request line: 'id' must be an integer, got {type(request_id).__name__}"))
+        return
+    try:
         request = parse_request(data, f"request {request_id}")
         _emit(Result(str(handle(request, _reporter(request_id)))), request_id)
     except SdtError as exc:
         _emit(Failure(str(exc)), request_id)
-    except ValueError as exc:  # not JSON
-        _emit(Failure(f"bad request line: {exc}"), request_id)
     except Exception as exc:  # keep serving; the traceback goes to stderr for the crash report
         traceback.print_exc()
         _emit(Failure(f"the core failed: {type(exc).__name__}: {exc}"), request_id)

@@ -7,6 +7,7 @@ or its weights the way a damaged or hostile file would (issue 10, "memory bombs"
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -14,6 +15,7 @@ from sdt_core.cli.commands import main
 from sdt_core.data import DEFAULT_MODEL
 from sdt_core.errors import CheckpointError
 from sdt_core.formats.checkpoint import load_model, read_header
+from sdt_core.numpy_engine import model as numpy_model
 
 
 def _split(raw: bytes) -> tuple[dict, bytes]:
@@ -100,7 +102,8 @@ CASES = {
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_a_lying_model_file_gives_one_clear_line(tmp_path, capsys, case):
-    """load_model and `sdt info` refuse the file with one line that names it and the problem (exit 2)."""
+    """load_model and `sdt info` refuse the file with one line that names it and the problem (exit 2); the
+    numpy engine's own reader (Blender without torch) refuses it too, naming the file."""
     mutate, message = CASES[case]
     header, data = _split(DEFAULT_MODEL.read_bytes())
     path = tmp_path / "lying.safetensors"
@@ -110,6 +113,8 @@ def test_a_lying_model_file_gives_one_clear_line(tmp_path, capsys, case):
     assert main(["info", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and str(path) in err and "Traceback" not in err
+    with pytest.raises(CheckpointError, match=re.escape(str(path))):
+        numpy_model.load_model(path)
 
 
 def test_non_finite_weights_are_refused(tmp_path):
@@ -120,3 +125,5 @@ def test_non_finite_weights_are_refused(tmp_path):
     assert read_header(path).config == read_header(DEFAULT_MODEL).config
     with pytest.raises(CheckpointError, match=r"layers.0.conv.weight holds 1 non-finite values.*damaged"):
         load_model(path)
+    with pytest.raises(CheckpointError, match=r"layers.0.conv.weight holds 1 non-finite values.*damaged"):
+        numpy_model.load_model(path)

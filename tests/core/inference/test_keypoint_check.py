@@ -46,7 +46,25 @@ def test_a_broken_model_writes_no_take(tmp_path, capsys, change, message):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.safetensors"]
 
 
-def test_the_shipped_speaker_reaches_a_few_hundred_pixels():
-    """The extent the check scales with: the shipped speaker's points reach ~300 px from the neck."""
-    extent = speaker_extent(load_model(DEFAULT_MODEL).speaker)
-    assert 200 < extent < 500 and MAX_EXTENT_MULTIPLE == 10
+def test_the_numpy_engine_refuses_the_same_takes(tmp_path):
+    """Blender's torch-free path checks its takes too: the I32-read model's take is refused there as well."""
+    from sdt_core.errors import KeypointError
+    from sdt_core.numpy_engine.model import load_model as load_numpy
+    from sdt_core.numpy_engine.take import generate_take as generate_numpy
+
+    model = load_model(DEFAULT_MODEL)
+    with torch.no_grad():
+        model.generator.head.out.weight.copy_(_as_int32(model.generator.head.out.weight))
+    broken = load_numpy(save_model(model, tmp_path / "broken.safetensors"))
+    with pytest.raises(KeypointError, match="more than 10 times the speaker's extent"):
+        generate_numpy(broken, OGG, seed=0)
+
+
+def test_the_shipped_model_stays_well_inside_the_bound():
+    """The shipped model on real speech reaches about the speaker's extent (~300 px), far below the bound."""
+    from sdt_core.inference.generate_file import generate_take
+
+    model = load_model(DEFAULT_MODEL)
+    extent = speaker_extent(model.speaker)
+    reach = abs(generate_take(model, OGG, seed=0).keypoints).max()
+    assert 200 < extent < 500 and reach < 2 * extent < MAX_EXTENT_MULTIPLE * extent
