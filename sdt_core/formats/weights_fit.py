@@ -40,7 +40,7 @@ def check_fit(config: ModelConfig, found: TensorShapes, source: str | Path) -> N
     for key, (shape, is_float) in found.items():
         want, want_float = own[key]
         if tuple(shape) != want:
-            raise CheckpointError(f"{source}: {key} is {tuple(shape)}, its config expects {want}")
+            raise CheckpointError(f"{source}: {key} is {tuple(shape)}, config expects {want}")
         if is_float != want_float:
             kind = "floating-point" if want_float else "integer"
             raise CheckpointError(f"{source}: {key} is stored with the wrong kind of number; it must be {kind}")

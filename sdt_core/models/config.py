@@ -22,7 +22,7 @@ from ..errors import ConfigError, SdtError
 from ..keypoints import NUM_POINTS
 from .baseline_configs import FAMILY_CONFIGS
 
-SPEECH_SAMPLE_RATE = SAMPLE_RATE  # Hz: the rate the speech decoder delivers; the only rate a model can be fed
+MIN_SAMPLE_RATE, MAX_SAMPLE_RATE = 4000, 96000  # Hz: a model's input rate (the decoder resamples speech to it)
 MAX_WIDTH = 4096  # channels of a generator or VAE (the paper's 256)
 MAX_TEMPLATE_DIM = 1024  # template / code size (the paper's 32)
 
@@ -42,9 +42,7 @@ class AudioConfig:
 
     def __post_init__(self) -> None:
         _check_types(self, "audio")
-        if self.sample_rate != SPEECH_SAMPLE_RATE:
-            raise ConfigError(f"config field 'audio.sample_rate' must be {SPEECH_SAMPLE_RATE} (the rate speech "
-                              f"is decoded at), got {self.sample_rate}")
+        _check_range("audio.sample_rate", self.sample_rate, MIN_SAMPLE_RATE, MAX_SAMPLE_RATE)  # speech is resampled
         _check_range("audio.fps", self.fps, 1, 120)
         _check_range("audio.n_fft", self.n_fft, 16, 8192)
         _check_range("audio.win_length", self.win_length, 1, self.n_fft)
@@ -117,7 +115,7 @@ class ModelConfig:
 
     def __post_init__(self) -> None:
         _check_types(self, "model")
-        if self.generator is None and self.vae is None:
+        if self.family == "sdt" and self.generator is None and self.vae is None:  # a baseline has its own network
             raise ConfigError("a model config needs a generator, a pose VAE or both; it has neither")
         _check_range("num_templates", self.num_templates, 0, 100_000_000)
         _check_range("template_frames", self.template_frames, 0, 100_000)
@@ -227,8 +225,8 @@ def _check_range(label: str, value: float, lo: float, hi: float) -> None:
 
 
 def _check_points(label: str, value: int) -> None:
-    if value != NUM_POINTS:
-        raise ConfigError(f"config field {label!r} must be {NUM_POINTS} (the sdt-121 keypoint layout), got {value}")
+    """A point count between 1 and the layout's 121 (small models in tests use fewer; a take needs all 121)."""
+    _check_range(label, value, 1, NUM_POINTS)
 
 
 def _check_speaker(speaker: dict[str, Any]) -> None:

@@ -81,7 +81,7 @@ CASES = {
     "config nested too deeply": (_header_change(lambda h: h["__metadata__"].update(config="[" * 100_000)),
                                  "nested too deeply"),
     "template_kind zzz": (_set(None, "template_kind", "zzz"), "'template_kind' must be one of 'none', 'bp', 'vae'"),
-    "sample_rate 0": (_set("audio", "sample_rate", 0), "'audio.sample_rate' must be 16000"),
+    "sample_rate 0": (_set("audio", "sample_rate", 0), "'audio.sample_rate' must be between 4000 and 96000"),
     "channels as text": (_set("generator", "channels", "256"), "'generator.channels' must be an integer"),
     "norm unknown": (_set("generator", "norm", "ln"), "'generator.norm' must be one of 'in', 'bn'"),
     "generator a list": (_set(None, "generator", [1]), "section 'generator' must be a mapping"),
@@ -91,12 +91,12 @@ CASES = {
     # sizes bounded by the tensors in the file, before the model is built (14.4 GB and 128 GB before)
     "channels 60000": (_set("generator", "channels", 60000), "'generator.channels' must be between 4 and 4096"),
     "channels 4096": (_set("generator", "channels", 4096),
-                      r"layers.0.conv.weight is \(16, 1, 3, 3\), its config expects \(1024, 1, 3, 3\)"),
+                      r"layers.0.conv.weight is \(16, 1, 3, 3\), config expects \(1024, 1, 3, 3\)"),
     "num_templates 1e9 as an integer": (_set(None, "num_templates", 1_000_000_000),
                                         "'num_templates' must be between 0 and 100000000"),
     "num_templates 50_000_000": (_set(None, "num_templates", 50_000_000),
-                                 r"templates.table is \(\d+, 32\), its config expects \(50000000, 32\)"),
-    "template_frames 64": (_set(None, "template_frames", 64), r"its config expects \(\d+, 32, 64\)"),
+                                 r"templates.table is \(\d+, 32\), config expects \(50000000, 32\)"),
+    "template_frames 64": (_set(None, "template_frames", 64), r"config expects \(\d+, 32, 64\)"),
 }
 
 

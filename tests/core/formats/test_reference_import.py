@@ -171,7 +171,7 @@ HOSTILE_STATES = {
     "a 1-D template table": (lambda s: s.update({"module.clips_code": s["module.clips_code"].reshape(-1)}),
                              "template table is"),
     "weights that do not fit each other": (lambda s: s.update({E3: s[E3][:8]}),
-                                           r"down.3.conv.weight is \(8, 256, 4\), its config expects \(256, 256, 4\)"),
+                                           r"down.3.conv.weight is \(8, 256, 4\), config expects \(256, 256, 4\)"),
     "a NaN weight": (lambda s: s[E0].view(-1).__setitem__(0, float("nan")), "holds 1 non-finite values"),
 }
 
