@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import bpy
-from helpers import RIGS, BlenderTestCase, enable_rigify, import_rig, reset
+from helpers import REPO, RIGS, BlenderTestCase, enable_rigify, import_rig, reset
 from mathutils import Vector
 
 from rigs.default_character import BLEND, BODY_NAME, NAME

@@ -31,9 +31,10 @@ import json
 import math
 import zipfile
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -229,7 +230,9 @@ def _member_limit(name: str) -> int:
     return MAX_TEXT
 
 
-_NPY_HEADERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+_NpyHeader = Callable[[IO[bytes]], tuple[tuple[int, ...], bool, np.dtype]]  # (shape, fortran order, dtype)
+_NPY_HEADERS: dict[tuple[int, int], _NpyHeader] = {(1, 0): np.lib.format.read_array_header_1_0,
+                                                  (2, 0): np.lib.format.read_array_header_2_0}
 
 
 def _read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, path: Path) -> Any:

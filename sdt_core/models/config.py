@@ -10,7 +10,6 @@ The ranges only keep a config sane; the sizes a model file may ask for are bound
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import types
 import typing
@@ -163,9 +162,13 @@ def _short(value: Any) -> str:
     return text if len(text) <= 60 else f"{text[:57]}..."
 
 
-@functools.cache
+_HINTS: dict[type, dict[str, Any]] = {}  # class -> its resolved annotations, looked up once
+
+
 def _hints(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
+    if cls not in _HINTS:
+        _HINTS[cls] = typing.get_type_hints(cls)
+    return _HINTS[cls]
 
 
 def _fits(value: Any, hint: Any) -> bool:

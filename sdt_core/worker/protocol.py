@@ -103,7 +103,8 @@ def _keys(data: dict[str, Any], cls: type, required: tuple[str, ...]) -> None:
     known = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(data) - set(known))
     if unknown:
-        raise ProtocolError(f"unknown key(s) {_short(unknown)}; a {cls.task!r} request has {known}")
+        task = getattr(cls, "task", cls.__name__)
+        raise ProtocolError(f"unknown key(s) {_short(unknown)}; a {task!r} request has {known}")
     missing = [key for key in required if key not in data]
     if missing:
         raise ProtocolError(f"{', '.join(repr(k) for k in missing)} missing")

@@ -7,6 +7,7 @@ import sys
 import pytest
 
 from rigs import roles
+from rigs.default_character.skeleton import skeleton
 from rigs.rigmap import (
     HEURISTIC,
     MAPS_DIR,
