@@ -272,10 +272,11 @@ def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: st
         bpy.ops.sdt.generate_gestures(armature=armature_name, template=str(args.template), save_take=take)
     except RuntimeError as exc:  # the operator's ERROR report
         raise BatchError(str(exc).removeprefix("Error: ").strip()) from exc
-    action = obj.animation_data.action if obj.animation_data else None
-    if action is None:
-        raise BatchError("the generator made no action")
-    start, end = (round(v) for v in action.frame_range)
+    strip = _module("bake.takes").newest_take(obj)  # the take is layered on its own NLA track
+    if strip is None:
+        raise BatchError("the generator made no take")
+    action = strip.action
+    start, end = round(strip.frame_start), round(strip.frame_end)
     entry: dict = {"action": action.name, "frames": [start, end], "outputs": {}}
     if args.takes:
         entry["outputs"]["take"] = str(out / f"{stem}.take.npz")

@@ -4,11 +4,14 @@
   F-curves hang directly off the action.
 * Sequencer: 5.0 renamed ``SequenceEditor.sequences`` to ``strips``.
 * Progress: 5.0 reports progress in 0..9999 steps (the VRM add-on's finding); earlier versions show 0..99 well.
+  ``UILayout.progress`` (a progress bar in a panel) came with 4.0; before it a read-only slider stands in.
+* NLA: 4.4 strips pick a slot of their action (``NlaStrip.action_slot``).
+* Sound strips: 3.6 added ``sound_offset`` (seconds the sound slides within its strip).
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import bpy
 
@@ -44,7 +47,8 @@ def fcurves(action: bpy.types.Action) -> list:
     if HAS_SLOTS:
         if not action.slots or not action.layers or not action.layers[0].strips:
             return []
-        return list(action.layers[0].strips[0].channelbag(action.slots[0], ensure=False).fcurves or [])
+        bag = action.layers[0].strips[0].channelbag(action.slots[0], ensure=False)  # None: no curves yet
+        return list(bag.fcurves) if bag is not None else []
     return list(action.fcurves)
 
 
@@ -55,6 +59,34 @@ def assign_action(obj: bpy.types.Object, action: bpy.types.Action | None) -> Non
     obj.animation_data.action = action
     if HAS_SLOTS and action is not None and obj.animation_data.action_slot is None and action.slots:
         obj.animation_data.action_slot = action.slots[0]
+
+
+def strip_action_slot(strip: bpy.types.NlaStrip, action: bpy.types.Action) -> None:
+    """Give an NLA strip its action's first slot when Blender did not pick one (4.4+; nothing to do before)."""
+    if HAS_SLOTS and getattr(strip, "action_slot", None) is None and action.slots:
+        strip.action_slot = action.slots[0]
+
+
+def sound_start_frame(strip: Any, fps: float) -> float:
+    """The frame where a sound strip plays its sound's first sample.
+
+    Blender plays the sound from ``(frame_offset_start + animation_offset_start) / fps + sound_offset`` seconds at
+    the strip's left handle (``frame_final_start = frame_start + frame_offset_start``), so sample 0 sits at
+    ``frame_start - animation_offset_start - sound_offset * fps``.
+    """
+    slide = float(getattr(strip, "sound_offset", 0.0)) * fps
+    return float(strip.frame_start) - float(getattr(strip, "animation_offset_start", 0.0)) - slide
+
+
+def progress_bar(layout: bpy.types.UILayout, owner: Any, prop: str, fraction: float, text: str) -> None:
+    """A progress bar with ``text`` in a panel: ``UILayout.progress`` (4.0+), else ``owner.prop`` (a 0..1 factor
+    property holding ``fraction``) as a read-only slider."""
+    if "progress" in bpy.types.UILayout.bl_rna.functions:
+        layout.progress(factor=fraction, type="BAR", text=text)
+        return
+    row = layout.row()
+    row.enabled = False
+    row.prop(owner, prop, text=text, slider=True)
 
 
 def sequencer_strips(scene: bpy.types.Scene) -> bpy.types.bpy_prop_collection:

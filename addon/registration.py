@@ -6,17 +6,33 @@ import logging
 
 import bpy
 
-from .ui import export_usd_operator, generate_operator, panels, preferences, preview_operator, properties
+from .ui import (
+    export_usd_operator,
+    generate_operator,
+    panels,
+    preferences,
+    preview_operator,
+    properties,
+    run_status,
+    styles,
+    take_list,
+)
 
 CLASSES = (
     preferences.SDT_AddonPreferences,
     preferences.SDT_OT_check_setup,
+    properties.SDT_StyleFavourite,
     properties.SDT_SceneSettings,
     generate_operator.SDT_OT_generate_gestures,
+    run_status.SDT_OT_cancel_generation,
     export_usd_operator.SDT_OT_export_usd,
     preview_operator.SDT_OT_preview_2d,
     preview_operator.SDT_OT_open_preview,
+    *take_list.CLASSES,
+    *styles.CLASSES,
     panels.SDT_PT_generate,
+    panels.SDT_PT_takes,
+    panels.SDT_PT_styles,
     panels.SDT_PT_rig,
     preview_operator.SDT_PT_preview,
 )
@@ -28,6 +44,7 @@ def register() -> None:
         bpy.utils.register_class(cls)
     bpy.types.Scene.sdt = bpy.props.PointerProperty(type=properties.SDT_SceneSettings, name="SDT gestures",
                                                     description="Settings of the SDT gesture generator")
+    run_status.register_progress_property()
     bpy.types.TOPBAR_MT_file_export.append(_export_menu)
 
 
@@ -37,6 +54,7 @@ def _export_menu(self: bpy.types.Menu, _context: bpy.types.Context) -> None:
 
 def unregister() -> None:
     bpy.types.TOPBAR_MT_file_export.remove(_export_menu)
+    run_status.unregister_progress_property()
     del bpy.types.Scene.sdt
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

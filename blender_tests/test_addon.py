@@ -25,6 +25,7 @@ from mathutils import Quaternion
 import addon
 from addon import blender_compat
 from addon.bake import bridge, direct_pose
+from addon.bake import takes as take_tracks
 from rigs import default_character
 
 AUDIO = FIXTURES / "speech" / "arctic" / "arctic_a0007.wav"
@@ -135,7 +136,8 @@ def _action_signature(action) -> dict:
 
 class GenerateTest(AddonTestCase):
     def test_generate_bakes_one_action_that_follows_the_lifted_take(self):
-        """FINISHED; a new named action, the prior one kept; wrists on target; lengths kept; jaw follows; clean."""
+        """FINISHED; a new named take on the NLA, the prior action still active; wrists on target; lengths kept;
+        jaw follows; clean."""
         obj = self.load_character()
         prior = blender_compat.new_action("user animation", obj)
         blender_compat.assign_action(obj, prior)
@@ -147,10 +149,10 @@ class GenerateTest(AddonTestCase):
         print(f"\n    bake of {cap.lifted[0].num_frames} frames: {cap.seconds[0]:.2f} s", end=" ")
         lifted = cap.lifted[0]
         assert abs(lifted.fps - 24.0) < 1e-9
-        action = obj.animation_data.action
+        action = take_tracks.newest_take(obj).action
         assert action.name == "arctic_a0007 row 0", action.name
-        assert "user animation" in bpy.data.actions
-        assert bpy.data.actions["user animation"].use_fake_user
+        assert obj.animation_data.action is prior  # layered over it, never replaced
+        assert not prior.use_fake_user
         assert sorted(a.name for a in bpy.data.actions) == ["arctic_a0007 row 0", "user animation"]
         assert {o.name for o in bpy.data.objects} == objects_before  # no helper empties left
         assert sum(len(pb.constraints) for pb in obj.pose.bones) == 0
@@ -211,13 +213,13 @@ class GenerateTest(AddonTestCase):
         with _Captured() as cap:
             for settings in runs:
                 assert self.generate(**settings) == {"FINISHED"}
-                takes.append(obj.animation_data.action)
+                takes.append(take_tracks.newest_take(obj).action)
         names = [a.name for a in takes]
         assert names[:2] == ["arctic_a0007 row 0", "arctic_a0007 row 1"], names
         assert names[2].startswith("arctic_a0007 row "), names
         assert names[2].endswith(" seed 5"), names
         assert names[3] == names[2] + ".001", names  # the same take again: a new action, nothing replaced
-        assert all(a.use_fake_user for a in takes[:3])  # each previous action is kept
+        assert [t.track.name for t in take_tracks.find_takes(obj)] == names  # each take kept on its own track
         lifted = cap.lifted
         assert np.abs(lifted[0].wrist - lifted[1].wrist).max() > 1e-3
         assert np.array_equal(lifted[2].wrist, lifted[3].wrist)

@@ -71,7 +71,8 @@ try:
     torch_found = True
 except ImportError:
     torch_found = False
-action = bpy.data.objects["SDT_Character"].animation_data.action
+newest = sys.modules[module + ".bake.takes"].newest_take(bpy.data.objects["SDT_Character"])  # its NLA strip
+action = newest.action if newest is not None else None
 json.dump({"check": sorted(check), "path": report.path, "findings": list(report.findings),
            "result": sorted(result), "action": action.name if action else None,
            "torch_loaded": "torch" in sys.modules, "torch_found": torch_found,

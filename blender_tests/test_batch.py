@@ -16,6 +16,7 @@ from helpers import FIXTURES, REPO, RIGS, BlenderTestCase
 from test_usd_export import inspect_usd
 
 from addon import blender_compat
+from addon.bake import takes as take_tracks
 from addon.usd import export
 
 SPEECH = [FIXTURES / "speech" / "arctic" / "arctic_a0007.wav", FIXTURES / "speech" / "rhubarb" / "cs_female_o_a.ogg"]
@@ -81,7 +82,7 @@ class BatchTest(BlenderTestCase):
         for audio in SPEECH:
             bpy.ops.wm.open_mainfile(filepath=str(self.out / f"{audio.stem}.blend"))
             obj = bpy.data.objects["SDT_Character"]
-            self.assertIn(audio.stem, obj.animation_data.action.name)
+            self.assertIn(audio.stem, take_tracks.newest_take(obj).action.name)  # the take on its NLA track
             strips = list(blender_compat.sequencer_strips(bpy.context.scene))
             self.assertEqual([Path(s.sound.filepath).name for s in strips], [audio.name])
             self.assertEqual(bpy.context.scene.render.fps, 24)

@@ -10,11 +10,13 @@ has no torch: the operator runs the core as a worker process (the repository's `
 
 Checks (one ``PASS``/``FAIL`` line each, then ``ui tests: N passed, M failed``; RESULT.json holds the same):
 
-1. a modal run completes (RUNNING_MODAL, then FINISHED), a new action named after the audio is assigned, the bones
-   move over frames, the driver's own 0.05 s timer kept ticking while the worker ran, progress was reported;
+1. a modal run completes (RUNNING_MODAL, then FINISHED), a new action named after the audio is on its own NLA track
+   while the user's leg action stays active, playback is synced to the audio, the bones move over frames, the
+   driver's own 0.05 s timer kept ticking while the worker ran, progress was reported;
 2. one ``ed.undo`` removes exactly the result (action, sound strip, frame range; the user's action is back);
-3. Esc (a simulated ESC press) while the worker runs: the worker's process group is gone, nothing changed, the
-   status text is cleared;
+3. Esc (a simulated ESC press), and the panel's Cancel, while the worker runs: the worker's process group is gone,
+   nothing changed, the status text and the panel's progress are cleared; Cancel pressed at once, while the core
+   is being started, ends the run too and cancels the job that starts late;
 4. an unreadable audio file in modal mode: an error is reported and nothing changed.
 
 What the operator reports is observed from outside, without hooks in the product code: the operator class's
@@ -46,7 +48,7 @@ sys.path.insert(0, str(REPO))
 import addon  # noqa: E402
 from addon import blender_compat  # noqa: E402
 from addon.core_link import warm_worker  # noqa: E402
-from addon.ui import generate_operator  # noqa: E402
+from addon.ui import generate_operator, run_status  # noqa: E402
 from rigs import default_character  # noqa: E402
 
 RESULT = Path(sys.argv[sys.argv.index("--") + 1]) if "--" in sys.argv[:-1] else None
@@ -54,11 +56,12 @@ CHARACTER = default_character.BLEND
 SOURCE = REPO / "sdt_core" / "data" / "demo_speech.wav"
 ARMATURE = default_character.NAME
 CLIP_S = 4.0
+LONG_CLIP_S = 40.0  # the cancelled runs: long enough that the take cannot end between two ticks of a loaded machine
 FPS = 24
 START = 11
 TICK_S = 0.05
 RUN_TIMEOUT_S = 90.0
-WATCHDOG_S = 240.0
+WATCHDOG_S = 480.0
 PRIOR = "user animation"
 
 T0 = time.perf_counter()
@@ -127,6 +130,9 @@ class Observed:
         self.events: list = []
         self.end_t = self.end_call_s = 0.0
         self.timer_after = self.work_dir_after = self.work_dir = None
+        self.starting = None  # the operator's StartingJob
+        self.panel: list[str] = []  # what the panel's progress bar said, tick by tick (run_status)
+        self.panel_fractions: list[float] = []
 
 
 OBS = Observed()
@@ -144,7 +150,8 @@ def _install_wrappers() -> None:
     def prepare(self, context):
         OBS.op = self
         ok = orig_prepare(self, context)
-        OBS.job, OBS.work_dir = self._job, self._work_dir
+        OBS.work_dir = self._work_dir  # the job starts in a thread: OBS.job is set once the operator has it
+        OBS.starting = self._starting
         return ok
 
     def modal(self, context, event):
@@ -199,6 +206,8 @@ def snapshot() -> dict:
         "frame_range": [scene.frame_start, scene.frame_end],
         "frame_current": scene.frame_current,
         "armature_action": action.name if action else None,
+        "tracks": [t.name for t in obj.animation_data.nla_tracks] if obj.animation_data else [],
+        "playback": [scene.sync_mode, scene.use_audio_scrub],
         "prior_fake_user": bpy.data.actions[PRIOR].use_fake_user if PRIOR in bpy.data.actions else None,
         "mode": obj.mode,
     }
@@ -257,12 +266,13 @@ def setup() -> None:
     bpy.context.view_layer.objects.active = obj
     # the user's own animation, which the run must keep and one undo must bring back
     prior = blender_compat.new_action(PRIOR, obj)
-    bone = obj.pose.bones[0].name
+    bone = "thigh.L"  # a leg key: it must keep playing under the take
     curve = blender_compat.new_fcurve(prior, f'pose.bones["{bone}"].location', 0, bone)
     curve.keyframe_points.insert(1, 0.0)
     curve.keyframe_points.insert(20, 0.01)
     blender_compat.assign_action(obj, prior)
     numbers["clip"] = str(clip)
+    numbers["long_clip"] = str(tiled_wav(SOURCE, LONG_CLIP_S, TMP / "ui_long_clip.wav"))
 
 
 # --- the steps -------------------------------------------------------------------------------------------------
@@ -281,8 +291,72 @@ def _wait_for_end(ticks: list):
     start = time.perf_counter()
     while OBS.ended is None and time.perf_counter() - start < RUN_TIMEOUT_S:
         ticks.append(time.perf_counter())
+        _sample_panel()
         yield TICK_S
+    _sample_panel()
     OBS.reports = take_reports()
+
+
+def _sample_panel() -> None:
+    """What the panel shows now: the run's progress label and fraction (the job too, once the operator has it)."""
+    status = run_status.current()
+    if status is not None:
+        if not OBS.panel or OBS.panel[-1] != status.label():
+            OBS.panel.append(status.label())
+        OBS.panel_fractions.append(status.fraction)
+    if OBS.op is not None and OBS.ended is None:  # a finished operator's Python object is gone (ReferenceError)
+        try:
+            job = OBS.op._job
+        except ReferenceError:
+            return
+        if job is not None:
+            OBS.job = job
+
+
+def _wait_for_job():
+    """Yield ticks until the operator has its job (started in a thread), the run ended, or RUN_TIMEOUT_S."""
+    start = time.perf_counter()
+    while OBS.job is None and OBS.ended is None and time.perf_counter() - start < RUN_TIMEOUT_S:
+        _sample_panel()
+        yield TICK_S
+
+
+def _cancel_while_running(how: str, base: dict):
+    """A run cancelled by ``how`` ("Esc": a simulated key press; "Cancel button": the panel's operator) while its
+    worker loads: the worker's process group ends, nothing changes, the status and panel are cleared."""
+    out, _ = _invoke()
+    if not check(f"{how}: invoke returns RUNNING_MODAL", out == {"RUNNING_MODAL"}, str(out)):
+        return
+    yield from _wait_for_job()  # pressed at once: on a loaded machine the driver's ticks may come seconds apart
+    job = OBS.job
+    pid = job.process.pid if job is not None and job.process is not None else None
+    running = pid is not None and job.process.poll() is None and OBS.ended is None
+    if how == "Esc":
+        window, _, _ = _view3d()
+        window.event_simulate(type="ESC", value="PRESS")
+        window.event_simulate(type="ESC", value="RELEASE")
+    elif run_status.current() is not None:  # the panel's button (its poll: a run in progress)
+        with _override():
+            bpy.ops.sdt.cancel_generation()
+    pressed_at = time.perf_counter()
+    yield from _wait_for_end([])
+    key = "esc" if how == "Esc" else "button"
+    numbers[f"{key}_to_cancel_s"] = round(OBS.end_t - pressed_at, 3)
+    numbers[f"{key}_modal_call_s"] = round(OBS.end_call_s, 3)
+    cancelled = snapshot()
+    warned = any("generation cancelled" in m for m in OBS.reports)
+    check(f"{how} cancels the modal run", running and OBS.ended == "CANCELLED" and warned
+          and (how != "Esc" or OBS.end_event == "ESC"),
+          f"worker running then: {running}; operator ended {OBS.ended} on {OBS.end_event}"
+          f" {numbers[f'{key}_to_cancel_s']} s later; reports {OBS.reports}")
+    code = job.process.poll() if job is not None and job.process is not None else None
+    check(f"{how}: the worker was terminated and its process group is gone",
+          pid is not None and code == -signal.SIGTERM and not group_alive(pid), f"pid {pid}, exit code {code}")
+    check(f"{how}: the scene is unchanged", cancelled == base, _diff(base, cancelled))
+    check(f"{how}: status text and panel progress cleared, timer removed, work folder removed",
+          bool(OBS.status) and OBS.status[-1] is None and OBS.timer_after is None and OBS.work_dir_after is None
+          and not Path(OBS.work_dir).exists() and run_status.current() is None,
+          f"last status {OBS.status[-1:]}, work folder exists {Path(OBS.work_dir).exists()}")
 
 
 def steps():
@@ -306,12 +380,20 @@ def steps():
     check("invoke returns RUNNING_MODAL", out == {"RUNNING_MODAL"}, f"{out} after {invoke_s:.2f} s in invoke")
     if out != {"RUNNING_MODAL"}:
         return
-    job = OBS.job
-    numbers["mode"] = job.mode
+    check("the first click returns at once (the core starts in a thread)", invoke_s < 1.5,
+          f"invoke took {invoke_s:.2f} s")
     ticks: list[float] = []
     started = time.perf_counter()
     yield from _wait_for_end(ticks)
     run_s = time.perf_counter() - started
+    job = OBS.job
+    numbers["mode"] = job.mode if job is not None else None
+    numbers["panel"] = OBS.panel
+    shown = {label.split(" (")[0].rstrip("0123456789/ ") for label in OBS.panel}
+    check("the panel showed the progress with the stages' names, never going back",
+          "Starting the core" in shown and bool({"Loading the model", "Generating", "Lifting to 3-D"} & shown)
+          and OBS.panel_fractions == sorted(OBS.panel_fractions) and run_status.current() is None,
+          f"labels {OBS.panel}; panel cleared at the end: {run_status.current() is None}")
     after = snapshot()
     gaps = [b - a for a, b in itertools.pairwise(ticks)]
     numbers.update(run_s=round(run_s + invoke_s, 2), driver_ticks=len(ticks), modal_timer_events=OBS.timer_events,
@@ -322,10 +404,14 @@ def steps():
           f"{OBS.ended} after {run_s + invoke_s:.1f} s ({job.mode} core); reports {OBS.reports}")
     expected = f"{Path(numbers['clip']).stem} row 0"
     new = sorted(set(after["actions"]) - set(base["actions"]))
-    check("one new action named after the audio, assigned", new == [expected] and after["armature_action"] == expected,
-          f"new {new}, assigned {after['armature_action']!r}, expected {expected!r}")
-    check("the user's action is kept (fake user)", PRIOR in after["actions"] and after["prior_fake_user"] is True,
-          f"fake user {after['prior_fake_user']}")
+    check("one new action named after the audio, on its own NLA track",
+          new == [expected] and after["tracks"] == [*base["tracks"], expected],
+          f"new {new}, tracks {after['tracks']}, expected {expected!r}")
+    check("the user's action stays the active action, as it was",
+          after["armature_action"] == PRIOR and after["prior_fake_user"] == base["prior_fake_user"],
+          f"assigned {after['armature_action']!r}, fake user {after['prior_fake_user']}")
+    check("playback set to Sync to Audio with scrubbing", after["playback"] == ["AUDIO_SYNC", True],
+          f"{base['playback']} -> {after['playback']}")
     obj = bpy.data.objects[ARMATURE]
     moved = bone_motion(obj, START, START + int(CLIP_S * FPS) - 1)
     check("bones move over the frames", moved > 0.01, f"largest bone-head travel {moved:.3f} m")
@@ -344,9 +430,12 @@ def steps():
           f" invoke itself took {invoke_s:.2f} s")
     values = [p[3] for p in OBS.progress]
     stages = [p[0] for p in OBS.progress]
+    # the stages seen are those current at a poll: on a loaded machine (ticks seconds apart) a short stage, or all
+    # after "loading model", can fall between two polls, so any of the worker's stages counts
+    worker_stages = {"loading model", "generating", "lifting"}
     check("progress reported (progress_update values and status text)",
-          len(OBS.progress) >= 2 and max(values) > 0 and "lifting" in stages
-          and any(s and s.startswith("SDT: lifting") for s in OBS.status),
+          len(OBS.progress) >= 2 and bool(worker_stages & set(stages))
+          and any(s and s.split(" ")[1] in ("loading", "generating", "lifting") for s in OBS.status if s),
           f"{len(OBS.progress)} distinct updates, values {values} of 0..{blender_compat.progress_scale()}, "
           f"stages {stages}")
     check("progress never goes backwards", values == sorted(values), f"values {values}")
@@ -369,55 +458,51 @@ def steps():
     undone = snapshot()
     check("one ed.undo restores the scene as it was before the run", undo == {"FINISHED"} and undone == base,
           f"{undo}; differences: {_diff(base, undone)}")
-    check("after undo: the new action is gone, the user's action is assigned",
-          expected not in bpy.data.actions and undone["armature_action"] == PRIOR,
-          f"actions {undone['actions']}, assigned {undone['armature_action']!r}")
+    check("after undo: the new action and its track are gone, the user's action is assigned",
+          expected not in bpy.data.actions and undone["armature_action"] == PRIOR
+          and undone["tracks"] == base["tracks"],
+          f"actions {undone['actions']}, tracks {undone['tracks']}, assigned {undone['armature_action']!r}")
     with _override():
         redo = bpy.ops.ed.redo()
     yield 0.3
     redone = snapshot()
-    check("ed.redo brings the result back", redo == {"FINISHED"} and redone["armature_action"] == expected
-          and redone["strips"] == after["strips"], f"{redo}; assigned {redone['armature_action']!r}")
+    check("ed.redo brings the result back", redo == {"FINISHED"} and redone["tracks"] == after["tracks"]
+          and redone["strips"] == after["strips"], f"{redo}; tracks {redone['tracks']!r}")
     with _override():
         bpy.ops.ed.undo()
     yield 0.3
     check("undo again: back to the scene before the run", snapshot() == base, _diff(base, snapshot()))
     yield 1.5  # the first redraws after an undo rebuild the draw caches (slow in Xvfb's software GL)
 
-    # (3) Esc while the worker runs. A warm worker finishes a 4 s clip in a fraction of a second, so this run starts
-    # from a cold one (as the first take of a session does): Esc lands while it loads torch and the model.
-    warm_worker.close_all()
+    # (3) Esc, then the panel's Cancel, while the worker runs. A warm worker finishes a 4 s clip in a fraction of a
+    # second, so each run starts from a cold one (as the first take of a session does): the cancel lands while it
+    # loads torch and the model.
+    bpy.context.scene.sdt.audio_path = numbers["long_clip"]
+    for how in ("Esc", "Cancel button"):
+        warm_worker.close_all()
+        yield from _cancel_while_running(how, base)
+        yield 0.3
+
+    # (3b) the panel's Cancel at once, while the core is still being started (before the operator has a job)
     out, _ = _invoke()
-    if not check("second run: invoke returns RUNNING_MODAL", out == {"RUNNING_MODAL"}, str(out)):
-        return
-    job = OBS.job
-    pid = job.process.pid if job.process is not None else None
-    t = time.perf_counter()
-    while time.perf_counter() - t < 0.8 and OBS.ended is None:
-        yield TICK_S
-    running = pid is not None and job.process.poll() is None
-    window, _, _ = _view3d()
-    window.event_simulate(type="ESC", value="PRESS")
-    window.event_simulate(type="ESC", value="RELEASE")
-    esc_at = time.perf_counter()
-    ticks = []
-    yield from _wait_for_end(ticks)
-    numbers["esc_to_cancel_s"] = round(OBS.end_t - esc_at, 3)
-    numbers["esc_modal_call_s"] = round(OBS.end_call_s, 3)
-    cancelled = snapshot()
-    numbers["esc_modal_events"] = len(OBS.events)
-    warned = any("generation cancelled" in m for m in OBS.reports)
-    check("Esc cancels the modal run", running and OBS.ended == "CANCELLED" and OBS.end_event == "ESC" and warned,
-          f"worker running at Esc: {running}; operator ended {OBS.ended} on {OBS.end_event}"
-          f" {numbers['esc_to_cancel_s']} s later; reports {OBS.reports}")
-    code = job.process.poll() if job.process is not None else None
-    check("Esc: the worker was terminated and its process group is gone",
-          pid is not None and code == -signal.SIGTERM and not group_alive(pid), f"pid {pid}, exit code {code}")
-    check("Esc: the scene is unchanged", cancelled == base, _diff(base, cancelled))
-    check("Esc: status text cleared, timer removed, work folder removed",
-          bool(OBS.status) and OBS.status[-1] is None and OBS.timer_after is None and OBS.work_dir_after is None
-          and not Path(OBS.work_dir).exists(),
-          f"last status {OBS.status[-1:]}, work folder exists {Path(OBS.work_dir).exists()}")
+    if check("cancel while starting: invoke returns RUNNING_MODAL", out == {"RUNNING_MODAL"}, str(out)):
+        with _override():
+            pressed = bpy.ops.sdt.cancel_generation()
+        yield from _wait_for_end([])
+        starting = OBS.starting
+        t = time.perf_counter()
+        while not starting.done() and time.perf_counter() - t < RUN_TIMEOUT_S:
+            yield TICK_S
+        late = starting.job
+        t = time.perf_counter()
+        while late is not None and not late.poll() and time.perf_counter() - t < 10.0:
+            yield TICK_S
+        check("cancel while starting: the run ends at once, the job started late is cancelled, nothing changed",
+              pressed == {"FINISHED"} and OBS.ended == "CANCELLED" and OBS.job is None
+              and (late is None or late.cancelled) and snapshot() == base and run_status.current() is None,
+              f"cancel {pressed}, ended {OBS.ended}, job seen by the operator {OBS.job}, late job "
+              f"{late.mode if late else None} cancelled {late.cancelled if late else None}; "
+              f"differences {_diff(base, snapshot())}")
     yield 0.3
 
     # (4) an unreadable audio file in modal mode

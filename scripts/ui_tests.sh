@@ -30,11 +30,11 @@ result="$work/result.json"
 echo "[ui-tests] $("$blender" --version 2>/dev/null | head -n 1) in a window under Xvfb"
 status=0
 # --enable-event-simulate: the driver presses Esc with Window.event_simulate (real input is then ignored).
-# Outer timeout: the driver quits Blender itself (its watchdog at 240 s); this catches a hang before that.
+# Outer timeout: the driver quits Blender itself (its watchdog at 480 s); this catches a hang before that.
 # TMPDIR: Blender's temporary files (quit.blend), the driver's clip and the operator's work folders go to $work.
 # plain_env: Blender's Python as a user has it (no torch), so the core runs as a worker process, as it does for users.
 source "$ROOT/scripts/plain_env.sh"
-TMPDIR="$work" plain_env timeout -k 10 300 xvfb-run -a -s "-screen 0 1600x900x24" \
+TMPDIR="$work" plain_env timeout -k 10 560 xvfb-run -a -s "-screen 0 1600x900x24" \
     "$blender" --factory-startup --enable-event-simulate -noaudio -p 0 0 1600 900 \
     --python blender_tests/ui_driver.py -- "$result" || status=$?
 if [ ! -s "$result" ]; then

@@ -20,7 +20,9 @@ from ..core_link import launch
 from ..core_link.core_path import ensure_importable
 from ..core_link.errors import RunnerError
 from ..core_link.job import Job, Progress
+from ..core_link.starting import StartingJob
 from ..errors import AddonError
+from . import run_status, take_result, take_sound
 from .preferences import get_preferences
 from .properties import GenerateSettings, get_scene_settings, template_choice
 
@@ -58,7 +60,9 @@ def _target_armature(context: bpy.types.Context, name: str) -> bpy.types.Object:
     return obj
 
 
-def _audio(context: bpy.types.Context) -> tuple[str, bool]:
+def _audio(context: bpy.types.Context) -> tuple[str, str, int]:
+    """The speech file, the source strip's name ("" for a file) and the take's start frame: the panel's start
+    frame for a file, the frame where the strip plays its first sample for a strip."""
     settings = get_scene_settings(context.scene)
     if settings.audio_source == "STRIP":
         editor = context.scene.sequence_editor
@@ -66,16 +70,15 @@ def _audio(context: bpy.types.Context) -> tuple[str, bool]:
         strip = next((s for s in strips if s.name == settings.sound_strip), None)
         if strip is None or getattr(strip, "sound", None) is None:
             raise SettingsError(f"no sound strip named {settings.sound_strip!r} in the sequencer")
-        path = bpy.path.abspath(strip.sound.filepath)
-        add = False
+        path, name, start = bpy.path.abspath(strip.sound.filepath), strip.name, take_sound.strip_start(
+            context.scene, strip)
     else:
         if not settings.audio_path:
             raise SettingsError("no audio file: choose a speech recording in the SDT panel")
-        path = bpy.path.abspath(settings.audio_path)
-        add = True
+        path, name, start = bpy.path.abspath(settings.audio_path), "", settings.start_frame
     if not Path(path).is_file():
         raise SettingsError(f"audio file not found: {path}")
-    return path, add
+    return path, name, start
 
 
 def _model(context: bpy.types.Context) -> str:
@@ -121,23 +124,22 @@ def collect_settings(context: bpy.types.Context, armature_name: str = "",
     if not rigmap.ok:
         raise SettingsError(f"armature {obj.name!r} lacks required bones for: {', '.join(rigmap.missing_required)}"
                             f" (rig map {rigmap.name!r})")
-    audio, add_sound = _audio(context)
+    audio, strip_name, start_frame = _audio(context)
+    anim = obj.animation_data
+    if anim is not None and anim.use_tweak_mode:
+        raise SettingsError(f"{obj.name!r} is in NLA tweak mode: leave it (Tab in the NLA editor) to add a take")
     choice, seed = _template(settings, template)
     prefs = get_preferences(context)
     render = context.scene.render
-    gen = GenerateSettings(audio=audio, add_sound=add_sound, armature=obj.name, model=_model(context),
+    gen = GenerateSettings(audio=audio, add_sound=not strip_name, armature=obj.name, model=_model(context),
                            template=choice, seed=seed,
                            strength=settings.strength, smoothing=settings.smoothing,
-                           start_frame=settings.start_frame, fps=render.fps / render.fps_base,
+                           start_frame=start_frame, fps=render.fps / render.fps_base,
                            action_name=settings.action_name,
-                           python=prefs.core_python if prefs else "")
+                           python=prefs.core_python if prefs else "", sound_strip=strip_name,
+                           blend_type=settings.layer_blend, fit_frame_range=settings.fit_frame_range,
+                           sync_audio=settings.sync_audio)
     return gen, rigmap
-
-
-def _add_sound(scene: bpy.types.Scene, settings: GenerateSettings):
-    strips = blender_compat.sequencer_strips(scene)
-    channel = max([s.channel for s in strips] + [0]) + 1
-    return strips.new_sound(Path(settings.audio).stem, settings.audio, channel, settings.start_frame)
 
 
 def take_action_name(audio: str, choice: TemplateChoice, template_info: dict) -> str:
@@ -156,8 +158,9 @@ def take_action_name(audio: str, choice: TemplateChoice, template_info: dict) ->
     return f"{Path(audio).stem} {label.replace(':', ' ')}"[:63]
 
 
-def finish(context: bpy.types.Context, settings: GenerateSettings, rigmap, take_path: str) -> bpy.types.Action:
-    """Load the lifted tracks, bake them, add the audio and extend the frame range (all or nothing).
+def finish(context: bpy.types.Context, settings: GenerateSettings, rigmap,
+           take_path: str) -> tuple[bpy.types.Action, take_result.PlacedTake]:
+    """Load the lifted tracks, bake them, and layer the take on its NLA track with its sound (all or nothing).
 
     The worker has lifted the take at the scene's frame rate (the request's ``fps``): nothing is resampled here.
     """
@@ -170,28 +173,23 @@ def finish(context: bpy.types.Context, settings: GenerateSettings, rigmap, take_
         raise RunnerError(f"the core lifted the take at {lifted.fps:g} fps, not at the scene's {settings.fps:g}: "
                           "the add-on and the core Python are of different versions")
     obj = bpy.data.objects[settings.armature]
-    scene = context.scene
     previous = obj.animation_data.action if obj.animation_data else None
     had_fake_user = previous.use_fake_user if previous is not None else False
-    name = settings.action_name or take_action_name(settings.audio, settings.template,
-                                                    load_take(take_path).template_info)
+    template_info = load_take(take_path).template_info
+    name = settings.action_name or take_action_name(settings.audio, settings.template, template_info)
     action = bridge.apply_lifted(obj, rigmap, lifted, start_frame=settings.start_frame, action_name=name)
     try:
-        if settings.add_sound:
-            _add_sound(scene, settings)
+        placed = take_result.place_take(context.scene, obj, action, previous, had_fake_user, settings,
+                                        lifted.num_frames, template_info)
     except Exception:
         if previous is not None:
             blender_compat.assign_action(obj, previous)
+            previous.use_fake_user = had_fake_user
         else:
             obj.animation_data.action = None
-        if previous is not None:
-            previous.use_fake_user = had_fake_user
         blender_compat.remove_action(action)
         raise
-    last = settings.start_frame + lifted.num_frames - 1
-    scene.frame_start = min(scene.frame_start, settings.start_frame)
-    scene.frame_end = max(scene.frame_end, last)
-    return action
+    return action, placed
 
 
 def _request(settings: GenerateSettings, rig: dict, work_dir: Path) -> GenerateRequest:
@@ -227,7 +225,7 @@ def _keep_for_preview(context: bpy.types.Context, name: str, audio: str, take: P
 
 
 class SDT_OT_generate_gestures(bpy.types.Operator):
-    """Generate gestures from the speech audio and bake them onto the armature as a new action"""
+    """Generate gestures from the speech audio and bake them onto the armature as a new take on the NLA"""
 
     bl_idname = "sdt.generate_gestures"
     bl_label = "Generate from audio"
@@ -246,10 +244,17 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
 
     _timer = None
     _job: Job | None = None
+    _starting: StartingJob | None = None  # the job's start, off the main thread (interactive runs)
     _work_dir: Path | None = None
     _fraction = 0.0
 
+    @classmethod
+    def poll(cls, _context: bpy.types.Context) -> bool:
+        return run_status.current() is None  # one run at a time
+
     def _prepare(self, context: bpy.types.Context) -> bool:
+        """Check the settings and start the job: here in background mode, in a thread in the window (choosing the
+        path may take seconds the first time: importing torch, or checking the core Python)."""
         try:
             self._settings, self._rigmap = collect_settings(context, self.armature, self.template)
             obj = bpy.data.objects[self._settings.armature]
@@ -264,10 +269,13 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
                 raise
             self.report({"ERROR"}, f"cannot measure the rig: {exc}")
             return False
-        self._work_dir = Path(tempfile.mkdtemp(prefix="sdt_gestures_"))
+        work_dir = self._work_dir = Path(tempfile.mkdtemp(prefix="sdt_gestures_"))
+        request, python = _request(self._settings, rig, work_dir), self._settings.python
+        if not bpy.app.background:
+            self._starting = StartingJob(lambda: launch.start(request, work_dir, python))
+            return True
         try:
-            self._job = launch.start(_request(self._settings, rig, self._work_dir), self._work_dir,
-                                     self._settings.python)
+            self._job = launch.start(request, work_dir, python)
         except RunnerError as exc:
             self._cleanup_files()
             self.report({"ERROR"}, str(exc))
@@ -296,7 +304,7 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
                     return {"CANCELLED"}
             try:
                 try:
-                    action = finish(context, self._settings, self._rigmap, job.result)
+                    action, placed = finish(context, self._settings, self._rigmap, job.result)
                 except BaseException:
                     if saved is not None:  # a failed run leaves no take behind either
                         saved.unlink(missing_ok=True)
@@ -312,8 +320,12 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
             _keep_for_preview(context, action.name, self._settings.audio, saved or job.result)
+            for warning in placed.warnings:
+                self.report({"WARNING"}, warning)
             path = _PATH_NAMES.get(job.mode, job.mode)
-            self.report({"INFO"}, f"baked {action.name!r} onto {self._settings.armature!r} ({path})")
+            synced = "; playback set to Sync to Audio with scrubbing" if placed.synced else ""
+            self.report({"INFO"}, f"baked {action.name!r} onto {self._settings.armature!r} on NLA track "
+                                  f"{placed.track.name!r} ({path}){synced}")
             return {"FINISHED"}
         finally:
             self._cleanup_files()
@@ -340,6 +352,7 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.progress_begin(0, blender_compat.progress_scale())
         wm.modal_handler_add(self)
+        run_status.begin()
         self._status(context, "SDT: starting")
         return {"RUNNING_MODAL"}
 
@@ -356,6 +369,7 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
             self._timer = None
         wm.progress_end()
         self._status(context, None)
+        run_status.end(context)
 
     def _progress_value(self, progress: Progress) -> int:
         """The bar's value for the job's progress: the stage's span of the bar, never lower than before."""
@@ -363,19 +377,50 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
         self._fraction = max(self._fraction, low + (high - low) * progress.fraction)
         return int(self._fraction * (blender_compat.progress_scale() - 1))
 
-    def modal(self, context: bpy.types.Context, event) -> set[str]:
-        if event.type == "ESC":
+    def _show(self, context: bpy.types.Context, progress: Progress) -> None:
+        """The progress in the window's bar, the panel (stage name and bar) and the header."""
+        context.window_manager.progress_update(self._progress_value(progress))
+        run_status.update(context, progress.stage, progress.done, progress.total, self._fraction)
+        self._status(context, f"SDT: {progress.stage} {progress.done}/{progress.total} (Esc cancels)")
+
+    def _cancel(self, context: bpy.types.Context) -> set[str]:
+        """Esc or the panel's Cancel: stop the start or the job, whichever runs; nothing was changed yet."""
+        if self._job is not None:
             self._job.cancel()
-            self._end_modal(context)
+        elif self._starting is not None:
+            self._starting.cancel()
+        self._end_modal(context)
+        self._cleanup_files()
+        self.report({"WARNING"}, "gesture generation cancelled; nothing was changed")
+        return {"CANCELLED"}
+
+    def modal(self, context: bpy.types.Context, event) -> set[str]:
+        try:
+            return self._modal(context, event)
+        except BaseException:
+            self._end_modal(context)  # a bug: the panel must not keep showing a run that is gone
             self._cleanup_files()
-            self.report({"WARNING"}, "gesture generation cancelled; nothing was changed")
-            return {"CANCELLED"}
+            raise
+
+    def _modal(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
+        if event.type == "ESC" or run_status.cancel_requested():
+            return self._cancel(context)
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
-        if not self._job.poll():
-            progress = self._job.progress
-            context.window_manager.progress_update(self._progress_value(progress))
-            self._status(context, f"SDT: {progress.stage} {progress.done}/{progress.total} (Esc cancels)")
+        job = self._job
+        if job is None:
+            starting = self._starting
+            if starting is not None and not starting.done():
+                self._show(context, Progress("starting", 0, 1))
+                return {"RUNNING_MODAL"}
+            job = self._job = starting.job if starting is not None else None
+            if job is None:
+                self._end_modal(context)
+                self._cleanup_files()
+                self.report({"ERROR"}, (starting.error if starting else None) or "the core did not start")
+                return {"CANCELLED"}
+        if not job.poll():
+            self._show(context, job.progress)
             return {"RUNNING_MODAL"}
         self._end_modal(context)
         return self._complete(context)

@@ -8,6 +8,7 @@ import bpy
 
 from .. import blender_compat
 from ..bake import bridge
+from . import run_status, styles, take_list, take_sound
 from .properties import get_scene_settings
 
 if TYPE_CHECKING:
@@ -61,21 +62,73 @@ class SDT_PT_generate(bpy.types.Panel):
         row = box.row()
         row.use_property_split = False
         row.prop(settings, "take_mode", expand=True)
-        if settings.take_mode == "RANDOM":
-            box.prop(settings, "seed")
-        else:
-            box.prop(settings, "template_index")
+        row = box.row(align=True)
+        row.prop(settings, "seed" if settings.take_mode == "RANDOM" else "template_index")
+        row.operator("sdt.new_seed", text="", icon="RNDCURVE")  # the dice: a new seed, or a new row
         if settings.take_mode == "BLEND":
             box.prop(settings, "template_b")
             box.prop(settings, "blend", slider=True)
+        if settings.take_mode != "RANDOM":
+            styles.draw_rows(box, context)
         col = layout.column()
         col.prop(settings, "strength", text="Strength")
         col.prop(settings, "smoothing", slider=True)
-        col.prop(settings, "start_frame")
-        col.prop(settings, "action_name", text="Action")
-        layout.operator("sdt.generate_gestures", icon="PLAY_SOUND")
+        if settings.audio_source == "FILE":
+            col.prop(settings, "start_frame")
+        else:
+            strip = _source_strip(context.scene, settings.sound_strip)
+            if strip is not None:
+                col.label(text=f"Starts at frame {take_sound.strip_start(context.scene, strip)}, with the strip",
+                          icon="SEQUENCE")
+        col.prop(settings, "action_name", text="Take name")
+        row = col.row()
+        row.prop(settings, "layer_blend", expand=True)
+        col.prop(settings, "fit_frame_range")
+        col.prop(settings, "sync_audio")
+        _draw_playback(col, context.scene, settings)
+        if not run_status.draw(layout, context):  # a run in progress: its progress bar and Cancel instead
+            layout.operator("sdt.generate_gestures", icon="PLAY_SOUND")
         layout.operator("sdt.preview_2d", icon="FILE_MOVIE")  # the current take as a video (2-D preview panel)
         layout.operator("sdt.export_usd", icon="EXPORT")
+
+
+def _source_strip(scene: bpy.types.Scene, name: str):
+    return next((s for s in take_sound.sound_strips(scene) if s.name == name), None)
+
+
+def _draw_playback(layout: bpy.types.UILayout, scene: bpy.types.Scene, settings: SDT_SceneSettings) -> None:
+    """Says how playback keeps to the speech: Sync to Audio with scrubbing, or what is off."""
+    if take_sound.playback_synced(scene):
+        layout.label(text="Playback: Sync to Audio, scrubbing on", icon="CHECKMARK")
+    elif settings.sync_audio:
+        layout.label(text="Playback not synced to audio: the next take turns it on", icon="INFO")
+    else:
+        layout.label(text="Playback not synced to audio: a heavy rig may drift", icon="ERROR")
+
+
+class SDT_PT_takes(bpy.types.Panel):
+    bl_label = "Takes"
+    bl_idname = "SDT_PT_takes"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "SDT"
+    bl_parent_id = "SDT_PT_generate"
+
+    def draw(self, context: bpy.types.Context) -> None:
+        take_list.draw_take_list(self.layout, context)
+
+
+class SDT_PT_styles(bpy.types.Panel):
+    bl_label = "Favourite styles"
+    bl_idname = "SDT_PT_styles"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "SDT"
+    bl_parent_id = "SDT_PT_generate"
+    bl_options = {"DEFAULT_CLOSED"}  # noqa: RUF012 (Blender reads it as a plain class attribute)
+
+    def draw(self, context: bpy.types.Context) -> None:
+        styles.draw_favourites(self.layout, context)
 
 
 class SDT_PT_rig(bpy.types.Panel):
@@ -115,4 +168,4 @@ class SDT_PT_rig(bpy.types.Panel):
                 col.label(text="  " + ", ".join(detection.missing[i:i + 4]))
 
 
-__all__ = ["SDT_PT_generate", "SDT_PT_rig", "blender_compat"]
+__all__ = ["SDT_PT_generate", "SDT_PT_rig", "SDT_PT_styles", "SDT_PT_takes", "blender_compat"]

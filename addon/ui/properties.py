@@ -30,6 +30,13 @@ def _is_armature(_self, obj: bpy.types.Object) -> bool:
     return obj.type == "ARMATURE"
 
 
+class SDT_StyleFavourite(bpy.types.PropertyGroup):
+    """A template row kept under a name of the user's (saved in the .blend with the scene)."""
+
+    name: bpy.props.StringProperty(name="Name", default="", description="Your name for this style")
+    row: bpy.props.IntProperty(name="Row", default=0, min=0, description="The template row of the model's table")
+
+
 class SDT_SceneSettings(bpy.types.PropertyGroup):
     audio_source: bpy.props.EnumProperty(
         name="Audio", description="Where the speech comes from",
@@ -70,10 +77,10 @@ class SDT_SceneSettings(bpy.types.PropertyGroup):
         name="Seed", default=0, min=0, max=2**31 - 1,
         description="Random seed: the same seed and audio give the same take; change it for a different one")
     template_index: bpy.props.IntProperty(
-        name="Template", default=0, min=0, max=1023,
+        name="Template", default=0, min=0, max=2**31 - 1,
         description="Template row of the model (the model's table size is the upper bound)")
     template_b: bpy.props.IntProperty(
-        name="Second template", default=1, min=0, max=1023,
+        name="Second template", default=1, min=0, max=2**31 - 1,
         description="The other template row of a blend")
     blend: bpy.props.FloatProperty(
         name="Blend", default=0.5, min=0.0, max=1.0, subtype="FACTOR",
@@ -86,7 +93,24 @@ class SDT_SceneSettings(bpy.types.PropertyGroup):
         description="Zero-phase smoothing of the keypoints: more is calmer but loses quick accents")
     start_frame: bpy.props.IntProperty(
         name="Start frame", default=1, min=-1048574, max=1048574,
-        description="Frame where the speech and the gestures start")
+        description="Frame where the speech and the gestures start (a sound strip source starts at the strip)")
+    layer_blend: bpy.props.EnumProperty(
+        name="Layer", description="How each take's NLA strip mixes with the animation under it",
+        items=[("REPLACE", "Replace", "The take's bones follow the take; every other bone keeps its animation"),
+               ("COMBINE", "Combine", "The take is added on top of the animation under it (rotations compose)")],
+        default="REPLACE")
+    fit_frame_range: bpy.props.BoolProperty(
+        name="Fit frame range to take", default=False,
+        description="Set the scene's frame range to the take's frames; off: only extend it to hold the take")
+    sync_audio: bpy.props.BoolProperty(
+        name="Sync playback to audio", default=True,
+        description="Turn on Sync to Audio and audio scrubbing with each take, so playback keeps to the speech")
+    favourites: bpy.props.CollectionProperty(
+        type=SDT_StyleFavourite, name="Favourite styles",
+        description="Template rows you kept, by name (stored in the .blend)")
+    favourite_index: bpy.props.IntProperty(name="Favourite", default=0, min=0)
+    take_index: bpy.props.IntProperty(
+        name="Take", default=0, min=0, description="The take selected in the take list (an NLA track index)")
     action_name: bpy.props.StringProperty(
         name="Action name", default="",
         description="Name of the new action; empty: named after the audio and the take (a suffix is added when "
@@ -142,6 +166,10 @@ class GenerateSettings:
     start_frame: int
     fps: float
     action_name: str
+    sound_strip: str  # the source strip's name ("" for a file)
+    blend_type: str  # the take strip's NLA blend: "REPLACE" or "COMBINE"
+    fit_frame_range: bool
+    sync_audio: bool
     python: str
 
 

@@ -51,11 +51,17 @@ class ExportResult:
 
 
 def action_range(obj: bpy.types.Object) -> tuple[int, int]:
-    """The frames of the armature's active action, else the scene's range."""
-    action = obj.animation_data.action if obj.animation_data else None
+    """The frames of the armature's animation: its active action and the strips of its NLA tracks that play (the
+    takes among them), together; else the scene's range."""
+    anim = obj.animation_data
+    action = anim.action if anim else None
+    tracks = list(anim.nla_tracks) if anim else []
+    playing = [t for t in tracks if t.is_solo] or [t for t in tracks if not t.mute]
+    ranges = [(s.frame_start, s.frame_end) for t in playing for s in t.strips if not s.mute]
     if action is not None:
-        start, end = action.frame_range
-        return round(start), round(end)
+        ranges.append(tuple(action.frame_range))
+    if ranges:
+        return round(min(r[0] for r in ranges)), round(max(r[1] for r in ranges))
     scene = bpy.context.scene
     return scene.frame_start, scene.frame_end
 
