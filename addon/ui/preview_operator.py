@@ -83,11 +83,12 @@ def preview_request(context: bpy.types.Context, output: str = "") -> PreviewRequ
     take = _existing(settings.preview_take, "take file")
     audio = _existing(settings.preview_audio, "speech file")
     renderer = "warp" if settings.preview_renderer == "WARP" else "skeleton"
-    source = weights = ""
+    source = keypoints = weights = ""
     if renderer == "warp":
         if not settings.preview_photo:
             raise PreviewSettingsError("'Photo' draws a photo of a person: choose the photo in the 2-D preview panel")
         source = _existing(settings.preview_photo, "photo")
+        keypoints = _existing(settings.preview_photo_keypoints, "photo keypoints file")
         weights = _existing(settings.preview_weights, "renderer file")
     stem = Path(take).name.removesuffix(".npz").removesuffix(".take")
     if not output:
@@ -98,7 +99,7 @@ def preview_request(context: bpy.types.Context, output: str = "") -> PreviewRequ
             raise PreviewSettingsError(f"cannot make the preview folder {folder}: {exc}") from exc
         output = str(unique_path(folder, f"{stem} {renderer}", ".mp4"))
     return PreviewRequest(take=take, output=bpy.path.abspath(output), audio=audio, renderer=renderer, source=source,
-                          weights=weights)
+                          source_keypoints=keypoints, weights=weights)
 
 
 class SDT_OT_preview_2d(bpy.types.Operator):
@@ -245,6 +246,7 @@ class SDT_PT_preview(bpy.types.Panel):
         row.prop(settings, "preview_renderer", expand=True)
         if settings.preview_renderer == "WARP":
             layout.prop(settings, "preview_photo")
+            layout.prop(settings, "preview_photo_keypoints")
             layout.prop(settings, "preview_weights")
         layout.prop(settings, "preview_folder")
         layout.prop(settings, "preview_open")

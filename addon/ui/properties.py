@@ -131,6 +131,10 @@ class SDT_SceneSettings(bpy.types.PropertyGroup):
     preview_photo: bpy.props.StringProperty(
         name="Photo", subtype="FILE_PATH", default="",
         description="A photo of the person to animate (upper body, facing the camera), for 'Photo'")
+    preview_photo_keypoints: bpy.props.StringProperty(
+        name="Photo keypoints", subtype="FILE_PATH", default="",
+        description="The photo's keypoints (.npz, as sdt prepare-video writes them in .venv-pose); empty: found "
+                    "with MediaPipe, which only a core Python that has it can do")
     preview_weights: bpy.props.StringProperty(
         name="Renderer", subtype="FILE_PATH", default="",
         description="A trained warp renderer of this person (.safetensors, sdt train-renderer); empty: the "

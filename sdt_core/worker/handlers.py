@@ -64,6 +64,7 @@ def preview(request: PreviewRequest, progress: ProgressFn) -> Path:
 
     options = PreviewOptions(renderer=request.renderer, audio=Path(request.audio) if request.audio else None,
                              source=Path(request.source) if request.source else None,
+                             source_keypoints=Path(request.source_keypoints) if request.source_keypoints else None,
                              weights=Path(request.weights) if request.weights else None)
     progress("rendering", 0, 1)
     result = make_preview([request.take], request.output, options,

@@ -197,12 +197,13 @@ class PreviewRequest:
     audio: str = ""  # the speech to mux; empty: the take's own file (found by name and hash)
     renderer: str = "skeleton"
     source: str = ""  # the photo of the person (renderer "warp")
+    source_keypoints: str = ""  # the photo's keypoints (an npz as sdt prepare-video writes); empty: MediaPipe
     weights: str = ""  # a trained warp renderer (.safetensors); empty: the coarse warp
 
     def __post_init__(self) -> None:
         _text(self.take, "take")
         _text(self.output, "output")
-        for name in ("audio", "source", "weights"):
+        for name in ("audio", "source", "source_keypoints", "weights"):
             _text(getattr(self, name), name, empty=True)
         if self.renderer not in PREVIEW_RENDERERS:
             raise ProtocolError(f"'renderer' must be one of {list(PREVIEW_RENDERERS)}, got {self.renderer!r}")

@@ -100,3 +100,17 @@ def test_bad_photo_inputs_fail_clearly_and_write_nothing(takes, photo, tmp_path,
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
     assert not out.exists() and not [p for p in tmp_path.iterdir() if p.suffix == ".mp4" or p.name.startswith(".")]
+
+
+def test_the_workers_preview_request_draws_the_photo(takes, photo, tmp_path):
+    """The add-on's path: a PreviewRequest with the photo and its keypoints file, handled as the worker does."""
+    from sdt_core.worker.handlers import handle
+    from sdt_core.worker.protocol import PreviewRequest
+
+    out = tmp_path / "talk.mp4"
+    stages = []
+    request = PreviewRequest(take=str(takes["a"]), output=str(out), renderer="warp", source=str(photo),
+                             source_keypoints=str(PREPARED))
+    assert handle(request, lambda stage, done, total: stages.append((stage, done, total))) == out
+    assert len(_frames(out)) == 15
+    assert stages[-1] == ("rendering", 15, 15)

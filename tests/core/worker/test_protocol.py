@@ -37,7 +37,7 @@ def test_a_request_survives_its_json_unchanged(tmp_path):
     usd = UsdRequest(scene="s.npz", output="o.usd")
     assert read_request(write_request(usd, tmp_path / "u.json")) == usd
     preview = PreviewRequest(take="t.npz", output="t.mp4", audio="a.wav", renderer="warp", source="me.jpg",
-                             weights="r.safetensors")
+                             source_keypoints="me.npz", weights="r.safetensors")
     assert read_request(write_request(preview, tmp_path / "p.json")) == preview
 
 
