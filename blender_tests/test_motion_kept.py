@@ -18,14 +18,15 @@ from pathlib import Path
 
 import bpy
 import numpy as np
-from helpers import REPO, BlenderTestCase
+from helpers import BlenderTestCase
 
 import addon
 from addon.bake import bridge
 from addon.bake.rig_access import bone_name
+from rigs import default_character
 
-CHARACTER = REPO / "rigs" / "default_character.blend"
-ARMATURE = "SDT_Character"
+CHARACTER = default_character.BLEND
+ARMATURE = default_character.NAME
 WINDOW_S = 64 / 15
 R_SHOULDER, L_SHOULDER, R_WRIST, L_WRIST = 1, 4, 3, 6  # 121-layout indices
 

@@ -341,7 +341,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--data", required=True, help="dataset root (the folder holding speaker folders)")
     e.add_argument("--speaker", required=True, help="speaker folder name")
     e.add_argument("--vae", required=True, help="pose VAE trained on this dataset's train split (for FTD)")
-    e.add_argument("--out", help="folder for results.csv, results.md, results.json and template_pca.png")
+    e.add_argument("--out", help="folder for results.csv, results.md, results.json, reference.json and "
+                                 "template_pca.png")
     e.add_argument("-s", "--seed", type=int, default=0, help="seed of the random template draws (default 0)")
     e.add_argument("--diversity-samples", type=int, default=5,
                    help="templates per clip for the diversity measure (default 5; 1 skips it)")

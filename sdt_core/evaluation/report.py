@@ -308,8 +308,9 @@ def plot_template_pca(models: dict[str, SDTModel], path: Path, labels: dict[str,
 
 def run_evaluation(checkpoints: list[str | Path], data_root: str | Path, speaker: str, vae_path: str | Path, *,
                    out_dir: str | Path | None = None, settings: EvalSettings = EvalSettings()) -> list[EvalRow]:
-    """Evaluate every checkpoint; print the table with the reference rows; write ``results.csv``, ``results.md``,
-    ``results.json`` and ``template_pca.png``."""
+    """Evaluate every checkpoint; print the table with the reference rows; write ``results.csv`` and ``results.md``
+    (models and reference rows), ``results.json`` (the models' rows), ``reference.json`` (the reference rows and
+    the settings) and ``template_pca.png``."""
     from ..dataset.torch_data import ClipDataset
 
     train = ClipDataset(data_root, speaker, "train")
@@ -321,14 +322,16 @@ def run_evaluation(checkpoints: list[str | Path], data_root: str | Path, speaker
     real = real_clips(dev, settings.batch_size)
     rows = [evaluate_model(m, dev, vae, settings=settings, name=n, real=real) for n, m in models.items()
             if m.generator is not None]
-    rows += reference_rows(real, settings)
-    print(format_table(rows))
+    references = reference_rows(real, settings)
+    print(format_table(rows + references))
     if out_dir is not None:
         out = Path(out_dir)
-        atomic_write(out / "results.csv", lambda f: f.write(_csv(rows).encode()))
-        atomic_write(out / "results.md", lambda f: f.write(format_markdown(rows).encode()))
-        payload = {"rows": [r.as_dict() for r in rows], "settings": dataclasses.asdict(settings)}
-        atomic_write(out / "results.json", lambda f: f.write(json.dumps(payload, indent=2).encode()))
+        atomic_write(out / "results.csv", lambda f: f.write(_csv(rows + references).encode()))
+        atomic_write(out / "results.md", lambda f: f.write(format_markdown(rows + references).encode()))
+        atomic_write(out / "results.json", lambda f: f.write(json.dumps([r.as_dict() for r in rows],
+                                                                         indent=2).encode()))
+        reference = {"rows": [r.as_dict() for r in references], "settings": dataclasses.asdict(settings)}
+        atomic_write(out / "reference.json", lambda f: f.write(json.dumps(reference, indent=2).encode()))
         if any(m.templates is not None for m in models.values()):
             plot_template_pca(models, out / "template_pca.png")
     return rows

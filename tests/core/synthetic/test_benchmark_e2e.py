@@ -36,18 +36,19 @@ def test_prepare_train_every_variant_and_evaluate(tmp_path, capsys):
                  "--out", str(tmp_path / "eval")]) == 0
     table = capsys.readouterr().out
     assert all(v in table for v in ("none", "bp-frame", "sdt-vae", "ground truth")) and "FTD" in table
-    result = json.loads((tmp_path / "eval" / "results.json").read_text())
-    rows = result["rows"]
-    assert [r["variant"] for r in rows] == ["none", "bp", "bp-frame", "sdt-vae", "real", "real"]
-    assert result["settings"]["beats"]["sigma_s"] == 0.3 and result["settings"]["diversity_samples"] == 5
+    rows = json.loads((tmp_path / "eval" / "results.json").read_text())
+    reference = json.loads((tmp_path / "eval" / "reference.json").read_text())
+    assert [r["variant"] for r in rows] == ["none", "bp", "bp-frame", "sdt-vae"]
+    assert [r["model"] for r in reference["rows"]] == ["ground truth", "ground truth, mismatched audio"]
+    assert reference["settings"]["beats"]["sigma_s"] == 0.3 and reference["settings"]["diversity_samples"] == 5
     measures = ("L2", "E_lip", "FTD", "wrist_std", "wrist_speed", "std_ratio", "speed_ratio", "BC", "diversity",
                 "L1Div")
-    for r in rows[:4]:
+    for r in rows:
         assert r["clips"] > 20 and all(np.isfinite([r[k] for k in measures])), r
     assert rows[0]["diversity"] == 0.0  # no template: every draw gives the same take
     assert rows[1]["diversity"] > 0.0  # template-BP: different templates, different takes
     # Reference rows: the real motion on its own audio, and on another clip's audio (BC reacts to the audio).
-    real, shuffled = rows[4], rows[5]
+    real, shuffled = reference["rows"]
     assert (real["L2"], real["E_lip"], real["std_ratio"], real["speed_ratio"]) == (0.0, 0.0, 1.0, 1.0)
     assert real["wrist_std"] > 4.0 and real["diversity"] > 0 and real["L1Div"] > 0
     assert 0 < shuffled["BC"] < real["BC"] and shuffled["L2"] is None
