@@ -6,12 +6,12 @@
 Opens rigs/default_character/character.blend, registers the add-on, sets the audio to the bundled speech and the
 armature to SDT_Character (so the "Rig map" sub-panel shows the detected map), opens the 3D view's sidebar and switches
 it to the SDT tab, then makes two real takes with the panel's operator (a random one, then template row 3526 in
-Combine; the default model and the core as the add-on finds them), shooting the panel mid-run to
-``docs/panel_progress.png`` and with the take list at the end. Blender 3.4 has no ``Region.active_panel_category``, so
-the tab is chosen the way a user would: with simulated events (``Window.event_simulate``, which needs
-``--enable-event-simulate``): Ctrl+wheel over the sidebar steps through the tabs and stops at the last one, SDT (add-on
-tabs come after the built-in ones). After a few redraws it saves a window screenshot (``screen.screenshot``), crops it
-to the character and the sidebar (numpy, through ``bpy.data.images``), writes the PNG and quits.
+Combine; the default model and the core as the add-on finds them), and shoots the panel with its take list. Blender 3.4
+has no ``Region.active_panel_category``, so the tab is chosen the way a user would: with simulated events
+(``Window.event_simulate``, which needs ``--enable-event-simulate``): Ctrl+wheel over the sidebar steps through the
+tabs and stops at the last one, SDT (add-on tabs come after the built-in ones). After a few redraws it saves a window
+screenshot (``screen.screenshot``), crops it to the character and the sidebar (numpy, through ``bpy.data.images``),
+writes the PNG and quits.
 """
 
 from __future__ import annotations
@@ -29,7 +29,6 @@ from window_shot import run_steps, save_crop  # noqa: E402  (tools/, beside this
 from rigs import default_character  # noqa: E402  (after the path: rigs lives in the repository)
 
 OUT = Path(sys.argv[sys.argv.index("--") + 1]).resolve() if "--" in sys.argv[:-1] else REPO / "docs" / "panel.png"
-PROGRESS_OUT = OUT.with_name(OUT.stem + "_progress.png")  # the panel mid-run: its progress bar and Cancel
 VIEWPORT_KEEP = 300  # pixels kept left of the viewport's centre (where the framed character stands)
 STEP_S = 0.3
 
@@ -90,24 +89,16 @@ def _steps():
 
 
 def _takes():
-    """Two real takes through the panel's operator (modal, as a click runs it), the progress bar shot mid-run."""
+    """Two real takes through the panel's operator (modal, as a click runs it)."""
     from addon.ui import run_status
 
     settings = bpy.context.scene.sdt
-    progress_shot = False
     for take_mode, row, blend in (("RANDOM", 0, "REPLACE"), ("TEMPLATE", 3526, "COMBINE")):
         settings.take_mode, settings.template_index, settings.layer_blend = take_mode, row, blend
         window, area, _, main = _view3d()
         with bpy.context.temp_override(window=window, screen=window.screen, area=area, region=main):
             bpy.ops.sdt.generate_gestures("INVOKE_DEFAULT")
         while run_status.current() is not None:
-            status = run_status.current()
-            if not progress_shot and status.stage == "generating" and status.fraction > 0.3:
-                area.tag_redraw()
-                yield
-                _shot(PROGRESS_OUT)
-                print(f"wrote {PROGRESS_OUT}")
-                progress_shot = True
             yield
     settings.take_mode, settings.template_index, settings.layer_blend = "TEMPLATE", 3526, "REPLACE"
     obj = bpy.data.objects[default_character.NAME]

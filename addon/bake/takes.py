@@ -39,6 +39,15 @@ class TakeRecord:
     sound_strip: str = ""
     sound_added: bool = False
 
+    @property
+    def row(self) -> int | None:
+        """The template row the take was made with (the row a random take drew), or None (a blend, a vector)."""
+        row = self.template.get("row")
+        if isinstance(row, int):
+            return row
+        spec = str(self.template.get("spec", ""))
+        return int(spec[4:]) if spec.startswith("row:") and spec[4:].isdigit() else None
+
     def to_json(self) -> str:
         return json.dumps(asdict(self))
 

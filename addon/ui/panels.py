@@ -83,9 +83,11 @@ class SDT_PT_generate(bpy.types.Panel):
         col.prop(settings, "action_name", text="Take name")
         row = col.row()
         row.prop(settings, "layer_blend", expand=True)
-        col.prop(settings, "fit_frame_range")
-        col.prop(settings, "sync_audio")
-        _draw_playback(col, context.scene, settings)
+        sub = col.column(align=True)
+        sub.use_property_split = False  # the checkboxes' own labels, across the whole width
+        sub.prop(settings, "fit_frame_range", text="Fit frame range to take")
+        sub.prop(settings, "sync_audio", text="Sync playback to audio")
+        _draw_playback(sub, context.scene, settings)
         if not run_status.draw(layout, context):  # a run in progress: its progress bar and Cancel instead
             layout.operator("sdt.generate_gestures", icon="PLAY_SOUND")
         layout.operator("sdt.preview_2d", icon="FILE_MOVIE")  # the current take as a video (2-D preview panel)
@@ -99,11 +101,11 @@ def _source_strip(scene: bpy.types.Scene, name: str):
 def _draw_playback(layout: bpy.types.UILayout, scene: bpy.types.Scene, settings: SDT_SceneSettings) -> None:
     """Says how playback keeps to the speech: Sync to Audio with scrubbing, or what is off."""
     if take_sound.playback_synced(scene):
-        layout.label(text="Playback: Sync to Audio, scrubbing on", icon="CHECKMARK")
+        layout.label(text="Audio sync and scrub on", icon="CHECKMARK")
     elif settings.sync_audio:
-        layout.label(text="Playback not synced to audio: the next take turns it on", icon="INFO")
+        layout.label(text="Audio sync: on at next take", icon="INFO")
     else:
-        layout.label(text="Playback not synced to audio: a heavy rig may drift", icon="ERROR")
+        layout.label(text="No audio sync: may drift", icon="ERROR")
 
 
 class SDT_PT_takes(bpy.types.Panel):
@@ -125,7 +127,6 @@ class SDT_PT_styles(bpy.types.Panel):
     bl_region_type = "UI"
     bl_category = "SDT"
     bl_parent_id = "SDT_PT_generate"
-    bl_options = {"DEFAULT_CLOSED"}  # noqa: RUF012 (Blender reads it as a plain class attribute)
 
     def draw(self, context: bpy.types.Context) -> None:
         styles.draw_favourites(self.layout, context)

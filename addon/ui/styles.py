@@ -56,14 +56,8 @@ def template_rows(path: Path | None) -> int | str:
 
 
 def take_row(record: takes.TakeRecord) -> int | None:
-    """The template row a take was made with (the row a random take drew), or None (a blend, a vector)."""
-    row = record.template.get("row")
-    if isinstance(row, int):
-        return row
-    spec = str(record.template.get("spec", ""))
-    if spec.startswith("row:") and spec[4:].isdigit():
-        return int(spec[4:])
-    return None
+    """The template row a take was made with, or None (a blend, a vector)."""
+    return record.row
 
 
 class SDT_OT_new_seed(bpy.types.Operator):
@@ -188,9 +182,9 @@ def draw_rows(layout: bpy.types.UILayout, context: bpy.types.Context) -> None:
         return
     rows_used = [settings.template_index] + ([settings.template_b] if settings.take_mode == "BLEND" else [])
     if any(r >= rows for r in rows_used):
-        layout.label(text=f"Out of range: this model has rows 0..{rows - 1}", icon="ERROR")
+        layout.label(text=f"Out of range: rows 0..{rows - 1}", icon="ERROR")
     else:
-        layout.label(text=f"Row of 0..{rows - 1} in this model's table")
+        layout.label(text=f"Rows 0..{rows - 1} in this model")
 
 
 def draw_favourites(layout: bpy.types.UILayout, context: bpy.types.Context) -> None:

@@ -44,8 +44,6 @@ class SDT_UL_takes(bpy.types.UIList):
             return
         row = layout.row(align=True)
         row.label(text=track.name, icon="ACTION" if takes.plays(obj, track) else "HIDE_ON")
-        strip = take.strip
-        row.label(text=f"{round(strip.frame_start)}-{round(strip.frame_end)}  {strip.blend_type.title()}")
         op = row.operator("sdt.take_solo", text="", icon="SOLO_ON" if track.is_solo else "SOLO_OFF", emboss=False)
         op.index = take.index
         op = row.operator("sdt.take_mute", text="", emboss=False,
@@ -226,6 +224,12 @@ def draw_take_list(layout: bpy.types.UILayout, context: bpy.types.Context) -> No
     col.operator("sdt.take_use_style", text="", icon="SOLO_ON")
     col.separator()
     col.operator("sdt.take_delete", text="", icon="X")
+    found = selected_take(context)
+    if found is not None:  # the selected take's frames, blend and style, under the list
+        strip = found[1].strip
+        col = layout.column(align=True)
+        col.label(text=found[1].track.name, icon="NLA")
+        col.label(text=f"Frames {round(strip.frame_start)}-{round(strip.frame_end)}, {strip.blend_type.title()}")
 
 
 CLASSES = (SDT_UL_takes, SDT_OT_take_solo, SDT_OT_take_mute, SDT_OT_take_rename, SDT_OT_take_delete,
