@@ -87,9 +87,16 @@ class Generator(nn.Module):
         """Like :meth:`forward` but returns the head's raw ``(B, 2·K, T)`` output: channels 0..K-1 are x."""
         if num_frames < MIN_FRAMES:
             raise ValueError(f"the generator needs at least {MIN_FRAMES} frames per window, got {num_frames}")
-        x = self.audio_encoder(mel, num_frames)  # (B, C, T)
+        return self.decode_raw(self.audio_encoder(mel, num_frames), template)
+
+    def decode_raw(self, features: torch.Tensor, template: torch.Tensor | None = None) -> torch.Tensor:
+        """The part after the audio encoder: its features ``(B, C, T)`` + template -> raw ``(B, 2·K, T)``.
+
+        Training with a frozen audio encoder feeds cached features here (``sdt train --set freeze_audio=true``).
+        """
+        x = features
         if self.cfg.template_dim:
-            x = torch.cat([x, self._template_track(template, x.shape[0], num_frames).to(x.dtype)], dim=1)
+            x = torch.cat([x, self._template_track(template, x.shape[0], x.shape[-1]).to(x.dtype)], dim=1)
         return self.head(self.unet(x))  # (B, 2K, T)
 
     def _template_track(self, template: torch.Tensor | None, batch: int, num_frames: int) -> torch.Tensor:

@@ -64,6 +64,8 @@ class TrainConfig:
     template_frames: int = 64  # frame-wise templates: frames per row (bp-frame only)
     vae_checkpoint: str = ""  # sdt-vae: the trained pose VAE whose code table gives the templates
     init_from: str = ""  # a model file whose weights start this run (same variant family and width; fine-tuning)
+    freeze_audio: bool = False  # keep the audio encoder fixed (as init_from left it) and train on cached features
+    feature_cache: str = ""  # freeze_audio: a file keeping those features between runs (made when missing)
     seed: int = 0
     max_steps: int = 0  # stop after this many optimiser steps (0: run every epoch); for smoke runs
     validate_every: int = 1  # epochs
@@ -89,6 +91,8 @@ class TrainConfig:
         if any(motion) and self.variant not in ("none", "bp", "bp-frame", "sdt-vae"):
             raise ConfigError("velocity, acceleration, motion_std and motion_gan are for the template variants (none, "
                               f"bp, bp-frame, sdt-vae), not {self.variant}")
+        if self.freeze_audio and self.variant not in ("none", "bp", "bp-frame", "sdt-vae"):
+            raise ConfigError(f"freeze_audio is for the template variants, not {self.variant}")
         if self.variant == "sdt-vae" and not self.vae_checkpoint:
             raise ConfigError("variant sdt-vae needs vae_checkpoint: the pose VAE trained on the same train split")
 

@@ -114,6 +114,37 @@ def init_weights(model: SDTModel, path: str | Path) -> list[str]:
     return copied
 
 
+@torch.no_grad()
+def audio_features(model: SDTModel, train_set: ClipDataset, cfg: TrainConfig, device: torch.device) -> torch.Tensor:
+    """The (frozen) audio encoder's output for every training clip, ``(N, C, 64)``; read from and written to
+    ``cfg.feature_cache`` when set (its fingerprint is the encoder's weights and the clips' files with their sizes
+    and times, so a cache of another encoder or other data is recomputed, never reused)."""
+    import hashlib
+
+    encoder = model.require_generator().audio_encoder
+    digest = hashlib.sha256()
+    for name, tensor in sorted(encoder.state_dict().items()):
+        digest.update(name.encode())
+        digest.update(tensor.detach().cpu().numpy().tobytes())
+    for record in train_set.records:
+        stat = record.path.stat()
+        digest.update(f"{record.pose_fn}:{stat.st_size}:{stat.st_mtime_ns}".encode())
+    fingerprint = digest.hexdigest()
+    cache = Path(cfg.feature_cache) if cfg.feature_cache else None
+    if cache is not None and cache.is_file():
+        stored = torch.load(cache, map_location="cpu", weights_only=True)
+        if stored.get("fingerprint") == fingerprint:
+            return stored["features"].to(device)
+        log.warning("%s holds features of another encoder or other clips: recomputing them", cache)
+    encoder.eval()
+    loader = DataLoader(train_set, batch_size=cfg.batch_size, shuffle=False)
+    parts = [encoder(model.mel(batch["audio"].to(device)), CLIP_FRAMES) for batch in loader]
+    features = torch.cat(parts)  # (N, C, 64), in clip-index order
+    if cache is not None:
+        atomic_write(cache, lambda f: torch.save({"fingerprint": fingerprint, "features": features.cpu()}, f))
+    return features
+
+
 def _optimiser(model: SDTModel,
                cfg: TrainConfig) -> tuple[torch.optim.Adam, torch.optim.lr_scheduler.MultiStepLR]:
     table = [model.templates.table] if model.templates is not None and model.templates.table.requires_grad else []
@@ -296,8 +327,12 @@ def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dic
     gen_cfg = model.config.generator
     adversary = Adversary.build(cfg, gen_cfg.num_points if gen_cfg is not None and model.generator else 121,
                                 rt.device)
+    features = None
+    if cfg.freeze_audio:
+        model.require_generator().audio_encoder.requires_grad_(False)
+        features = audio_features(model, train_set, cfg, rt.device)
     module = baseline_training_module(model, cfg) if cfg.variant in BASELINES else \
-        training_module(model, cfg, adversary.disc if adversary else None)
+        training_module(model, cfg, adversary.disc if adversary else None, features)
     opt, sched = _optimiser(model, cfg)
     epoch, skip, step = 0, 0, 0
     if state is not None:

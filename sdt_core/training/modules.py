@@ -88,16 +88,23 @@ class GeneratorTraining(nn.Module):
     optional motion terms (``loss.velocity``, ``acceleration``, ``motion_std``) and the adversarial term of a
     motion discriminator (``loss.motion_gan``; the discriminator steps on its own, in the loop)."""
 
-    def __init__(self, model: SDTModel, cfg: TrainConfig, discriminator: nn.Module | None = None) -> None:
+    def __init__(self, model: SDTModel, cfg: TrainConfig, discriminator: nn.Module | None = None,
+                 features: torch.Tensor | None = None) -> None:
         super().__init__()
         self.model, self.cfg = model, cfg
         self.discriminator = discriminator
+        self.features = features  # (N, C, 64) frozen audio-encoder output per training clip, or None
 
     def forward(self, audio: torch.Tensor, poses: torch.Tensor, clip_index: torch.Tensor) -> Losses:
-        mel = self.model.mel(audio)  # (B, 80, 427)
         bank = self.model.templates
         template = bank(clip_index) if bank is not None else None  # (B, C)
-        pred = self.model.require_generator()(mel, template, num_frames=CLIP_FRAMES)  # (B, 64, 2, 121)
+        generator = self.model.require_generator()
+        if self.features is not None:  # frozen audio encoder: its cached output for these clips
+            raw = generator.decode_raw(self.features[clip_index], template)  # (B, 2K, 64)
+            b, _, t = raw.shape
+            pred = raw.permute(0, 2, 1).reshape(b, t, 2, generator.cfg.num_points)
+        else:
+            pred = generator(self.model.mel(audio), template, num_frames=CLIP_FRAMES)  # (B, 64, 2, 121)
         l1 = (pred - poses).abs().mean()
         kl = l1.new_zeros(())
         if template is not None and self.cfg.variant in ("bp", "bp-frame"):
@@ -145,7 +152,8 @@ class VAETraining(nn.Module):
         return Losses(self.cfg.loss.l1 * l1 + self.cfg.loss.vae_kl * kl, l1, kl)
 
 
-def training_module(model: SDTModel, cfg: TrainConfig, discriminator: nn.Module | None = None) -> nn.Module:
+def training_module(model: SDTModel, cfg: TrainConfig, discriminator: nn.Module | None = None,
+                    features: torch.Tensor | None = None) -> nn.Module:
     if cfg.variant == "vae":
         return VAETraining(model, cfg)
-    return GeneratorTraining(model, cfg, discriminator)
+    return GeneratorTraining(model, cfg, discriminator, features)

@@ -220,3 +220,35 @@ def test_init_from_starts_a_run_from_another_models_weights(tmp_path, data_root)
                        train_set.stats)
     with pytest.raises(CheckpointError, match="do not fit"):
         init_weights(wide, source)
+
+
+def test_frozen_audio_encoder_trains_on_cached_features_exactly(tmp_path, data_root):
+    """With ``freeze_audio`` the audio encoder keeps its start weights, the cached features equal the encoder's
+    output, a second run reuses the cache file, and the decoder trained on them gives the same loss as the full
+    generator would on the same weights."""
+    from sdt_core.dataset.torch_data import ClipDataset
+    from sdt_core.training.loop import audio_features
+
+    source = train(_cfg(data_root, tmp_path / "src", "variant=bp", "epochs=1", "max_steps=2"), progress=False)
+    cache = tmp_path / "features.pt"
+    args = ("variant=bp", "epochs=1", "max_steps=4", f"init_from={source}", "freeze_audio=true",
+            f"feature_cache={cache}")
+    frozen = train(_cfg(data_root, tmp_path / "a", *args), progress=False)
+    before, after = _weights(source), _weights(frozen)
+    encoder = [k for k in before if k.startswith("generator.audio_encoder.")]
+    assert encoder and all(torch.equal(before[k], after[k]) for k in encoder)
+    assert any(not torch.equal(before[k], after[k]) for k in before if k.startswith("generator.unet."))
+    stored = torch.load(cache, weights_only=True)
+    model = load_model(frozen)
+    train_set = ClipDataset(data_root, "spk", "train")
+    item = train_set[3]
+    with torch.no_grad():
+        direct = model.generator.audio_encoder(model.mel(item["audio"][None]), 64)[0]
+        torch.testing.assert_close(stored["features"][3], direct, rtol=1e-4, atol=5e-4)  # batch of 32 vs 1
+        template = model.template_table()[[3]]
+        full = model.generator(model.mel(item["audio"][None]), template, num_frames=64)
+        raw = model.generator.decode_raw(stored["features"][[3]], template)
+        torch.testing.assert_close(raw.permute(0, 2, 1).reshape(full.shape), full, rtol=1e-4, atol=1e-4)
+    mtime = cache.stat().st_mtime_ns
+    again = audio_features(model, train_set, _cfg(data_root, tmp_path / "b", *args), torch.device("cpu"))
+    assert cache.stat().st_mtime_ns == mtime and torch.equal(again, stored["features"])  # reused, not rewritten
