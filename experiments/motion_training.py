@@ -11,11 +11,12 @@ resumes from its last checkpoint with ``sdt train --resume``, bit-identically):
 2. train the pose VAE (the FTD features, shipped as ``benchmark_vae.safetensors``);
 3. train every variant of :data:`VARIANTS` (template-BP, Adam 3e-4 held constant, batch 32) for its number of
    optimiser steps, the width-64 ones fine-tuning the version-1 default model (``WORK/init_v1_default.safetensors``,
-   a copy of the model this experiment replaces); a variant that continues another (``from_run``) copies that
-   run's folder at its end and resumes it to more steps, so "longer" is exactly the same run trained on;
-4. evaluate each on the held-out readers (both splits) and on the dev split with every measure of ``sdt evaluate``;
-   write ``WORK/motion_report.json`` and ``WORK/motion_runs.md`` (the table of ``docs/motion_training.md``) and
-   apply the selection rule of ``docs/training.md``.
+   a copy of the model this experiment replaces), the frozen ones on the cached output of that model's audio
+   encoder (``freeze_audio``, one cache shared by them); a variant that continues another (``from_run``) copies
+   that run's folder at its end and resumes it to more steps, so "longer" is exactly the same run trained on;
+4. evaluate each on the held-out readers (both splits; the dev split too with ``--with-dev``) with every measure
+   of ``sdt evaluate``; write ``WORK/motion_report.json`` and ``WORK/motion_runs.md`` (the table of
+   ``docs/motion_training.md``) and apply the selection rule of ``docs/training.md``.
 
 Training wall times are measured around each ``sdt train`` call (summed over resumes) and stored in
 ``runs/NAME/timing.json``; the machine is shared, so they are indicative, while the step counts are exact. Each
@@ -34,6 +35,7 @@ import shutil
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -50,8 +52,8 @@ BASE = ("--set=variant=bp", "--set=optim.lr=0.0003", f"--set=optim.milestones={E
 
 @dataclass(frozen=True)
 class Variant:
-    """A training recipe: width, optimiser steps, loss overrides (``--set`` pairs), and optionally the run it
-    continues (same recipe, more steps)."""
+    """A training recipe: width, optimiser steps, loss overrides (``--set`` pairs), whether the audio encoder stays
+    frozen (trained on cached features), and optionally the run it continues (same recipe, more steps)."""
 
     name: str
     channels: int
@@ -59,10 +61,22 @@ class Variant:
     sets: tuple[str, ...] = ()
     note: str = ""
     from_run: str = ""
+    frozen: bool = False
 
 
 VEL = ("loss.velocity=1.0", "loss.acceleration=1.0")
+FROZEN_STEPS = 300  # the budget of the frozen-encoder variants (2.3 epochs; a step costs about 1/15 of a full one)
+FEATURES = "features_v1_encoder.pt"  # the v1 default's audio-encoder output per training clip, shared by them
+# The variants run in this session (the machine's one free core allowed three; see docs/motion_training.md).
 VARIANTS: tuple[Variant, ...] = (
+    Variant("l1-frozen", 64, FROZEN_STEPS, note="L1 + template KL (the old default's losses)", frozen=True),
+    Variant("vel-frozen", 64, FROZEN_STEPS, VEL, "+ velocity and acceleration L1", frozen=True),
+    Variant("std-vel-frozen", 64, FROZEN_STEPS, (*VEL, "loss.motion_std=1.0"),
+            "+ velocity, acceleration and per-clip motion-std matching", frozen=True),
+)
+# The full comparison the issue asks for (every encoder weight trained); too slow for a shared 2-core machine
+# (about 5 s of CPU per step), kept for a machine that has the time: --only NAME runs any of them.
+FULL_VARIANTS: tuple[Variant, ...] = (
     Variant("l1-w64", 64, STEPS, note="L1 + template KL (the old default's losses)"),
     Variant("vel-w64", 64, STEPS, VEL, "+ velocity and acceleration L1"),
     Variant("gan-w64", 64, STEPS, ("loss.motion_gan=0.1",), "+ Speech2Gesture's motion discriminator (LSGAN, 0.1)"),
@@ -72,6 +86,7 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("l1-w64-long", 64, 3 * STEPS, note="longer: l1-w64 continued to 3x the steps (about w128's time)",
             from_run="l1-w64"),
 )
+ALL_VARIANTS = VARIANTS + FULL_VARIANTS
 
 
 def sdt(*args: str) -> None:
@@ -144,6 +159,8 @@ def train_variant(work: Path, v: Variant) -> Path:
             f"--set=channels={v.channels}", *[f"--set={s}" for s in v.sets]]
     if v.channels == 64:
         sets.append(f"--set=init_from={work / INIT}")
+    if v.frozen:
+        sets += ["--set=freeze_audio=true", f"--set=feature_cache={work / FEATURES}"]
     return train_one(work, v.name, sets, v.steps, writes=v.from_run)
 
 
@@ -161,8 +178,20 @@ def _steps(run: Path) -> int:
     return int(last["step"])
 
 
-def report(work: Path, names: list[str]) -> dict:
-    """Evaluate every finished variant on the held-out readers and the dev split; apply the selection rule."""
+def _evaluated(run: Path, model_file: Path, split: str, evaluate: Callable[[], dict]) -> dict:
+    """The row of ``model_file`` on ``split``: kept in ``run/eval_SPLIT.json`` (reused while newer than the model
+    file), so that separate processes can evaluate separate variants (``--stage report --only NAME``)."""
+    cache = run / f"eval_{split}.json"
+    if cache.is_file() and cache.stat().st_mtime > model_file.stat().st_mtime:
+        return json.loads(cache.read_text())
+    row = evaluate()
+    cache.write_text(json.dumps(row, indent=2))
+    return row
+
+
+def report(work: Path, names: list[str], with_dev: bool = False) -> dict:
+    """Evaluate every finished variant and the start model (the v1 default) on the held-out readers (and the dev
+    split with ``with_dev``); apply the selection rule (held-out rows) to the variants."""
     from sdt_core.dataset.torch_data import ClipDataset
     from sdt_core.evaluation.report import EvalSettings, JoinedClips, evaluate_model, real_clips, reference_rows
     from sdt_core.formats.checkpoint import load_model
@@ -173,22 +202,32 @@ def report(work: Path, names: list[str]) -> dict:
     held = JoinedClips([ClipDataset(data, "heldout", s, stats=train.stats) for s in ("train", "dev")], train.stats)
     vae = load_model(work / "runs" / "vae" / "vae.safetensors")
     settings = EvalSettings()
-    real_held, real_dev = real_clips(held), real_clips(dev)
+    real_held = real_clips(held)
+    real_dev = real_clips(dev) if with_dev else None
     out: dict = {"train_clips": len(train), "dev_clips": len(dev), "heldout_clips": len(held), "runs": {},
-                 "reference": {"heldout": [r.as_dict() for r in reference_rows(real_held, settings)],
-                               "dev": [r.as_dict() for r in reference_rows(real_dev, settings)]}}
-    by_name = {v.name: v for v in VARIANTS}
+                 "reference": {"heldout": [r.as_dict() for r in reference_rows(real_held, settings)]}}
+    if real_dev is not None:
+        out["reference"]["dev"] = [r.as_dict() for r in reference_rows(real_dev, settings)]
+    start = work / INIT
+    out["start"] = _evaluated(work / "runs", start, "heldout_start", lambda: evaluate_model(
+        load_model(start), held, vae, settings=settings, name="v1 default (start)", real=real_held).as_dict())
+    by_name = {v.name: v for v in ALL_VARIANTS}
     for name in names:
         run = work / "runs" / name
         if not (run / f"{name}.safetensors").is_file():
             continue
-        model = load_model(run / f"{name}.safetensors")
+        model_file = run / f"{name}.safetensors"
+        model = load_model(model_file)
         v = by_name[name]
         out["runs"][name] = {
             "channels": v.channels, "steps": _steps(run), "seconds": _seconds(run), "from_run": v.from_run,
             "note": v.note, "sets": list(v.sets),
-            "heldout": evaluate_model(model, held, vae, settings=settings, name=name, real=real_held).as_dict(),
-            "dev": evaluate_model(model, dev, vae, settings=settings, name=name, real=real_dev).as_dict()}
+            "heldout": _evaluated(run, model_file, "heldout", lambda model=model, name=name: evaluate_model(
+                model, held, vae, settings=settings, name=name, real=real_held).as_dict())}
+        if real_dev is not None:
+            out["runs"][name]["dev"] = _evaluated(run, model_file, "dev",
+                                                  lambda model=model, name=name: evaluate_model(
+                model, dev, vae, settings=settings, name=name, real=real_dev).as_dict())
         print(name, json.dumps(out["runs"][name]["heldout"]), flush=True)
     out["choice"] = choose(out["runs"])
     return out
@@ -227,9 +266,12 @@ def markdown(rep: dict) -> str:
     head = ("| variant | width | steps | train time | L2 | E_lip | FTD | wrist std % | speed % | std ratio "
             "| speed ratio | BC | diversity | L1Div |")
     lines = [head, "|---|---:|---:|---:|" + "---:|" * 10]
-    for name, r in rep["runs"].items():
-        h = r["heldout"]
-        lines.append(f"| {name} | {r['channels']} | {r['steps']} | {r['seconds'] / 60:.0f} min | "
+    rows = [(name, r["channels"], r["steps"], f"{r['seconds'] / 60:.0f} min", r["heldout"])
+            for name, r in rep["runs"].items()]
+    if "start" in rep:
+        rows.insert(0, ("*v1 default (the start)*", 64, 774, "", rep["start"]))
+    for name, width, steps, took, h in rows:
+        lines.append(f"| {name} | {width} | {steps} | {took} | "
                      f"{h['L2']:.2f} | {h['E_lip']:.4f} | {h['FTD']:.2f} | {h['wrist_std']:.2f} | "
                      f"{h['wrist_speed']:.2f} | {h['std_ratio']:.2f} | {h['speed_ratio']:.2f} | {h['BC']:.3f} | "
                      f"{h['diversity']:.2f} | {h['L1Div']:.2f} |")
@@ -248,6 +290,7 @@ def main() -> None:
     parser.add_argument("--only", nargs="*", help="variant names to train/report (default: all, in order)")
     parser.add_argument("--slot", type=int, default=0, help="train the variants k with k %% slots == slot")
     parser.add_argument("--slots", type=int, default=1)
+    parser.add_argument("--with-dev", action="store_true", help="evaluate on the dev split too (slow)")
     args = parser.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     names = args.only or [v.name for v in VARIANTS]
@@ -256,14 +299,15 @@ def main() -> None:
     if args.stage in ("all", "train"):
         if args.slot == 0:
             train_vae(args.work)
-        for k, v in enumerate(VARIANTS):
-            if v.name in names and k % args.slots == args.slot:
+        chosen = [v for v in ALL_VARIANTS if v.name in names]
+        for k, v in enumerate(chosen):
+            if k % args.slots == args.slot:
                 if v.from_run:  # wait for the run it continues (another slot may be training it)
                     while not (args.work / "runs" / v.from_run / f"{v.from_run}.safetensors").is_file():
                         time.sleep(60)
                 train_variant(args.work, v)
     if args.stage in ("all", "report"):
-        rep = report(args.work, names)
+        rep = report(args.work, names, args.with_dev)
         (args.work / "motion_report.json").write_text(json.dumps(rep, indent=2))
         (args.work / "motion_runs.md").write_text(markdown(rep))
         print(markdown(rep))

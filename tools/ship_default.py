@@ -49,8 +49,9 @@ def check_targets(figures: dict) -> list[str]:
 
 
 def portable_paths(config: dict, work: Path) -> dict:
-    """The training config with its paths (``out_dir``, ``data.root``, ``vae_checkpoint``) made ``WORK/...``
-    (relative to the work folder, as the card's command names it); a path outside it keeps only its file name."""
+    """The training config with its paths (``out_dir``, ``data.root``, ``vae_checkpoint``, ``init_from``,
+    ``feature_cache``) made ``WORK/...`` (relative to the work folder, as the card's command names it); a path
+    outside it keeps only its file name."""
 
     def portable(value: str) -> str:
         if not value:
@@ -61,8 +62,9 @@ def portable_paths(config: dict, work: Path) -> dict:
         return path.name
 
     data = {**config["data"], "root": portable(config["data"]["root"])}
-    return {**config, "out_dir": portable(config["out_dir"]), "vae_checkpoint": portable(config["vae_checkpoint"]),
-            "data": data}
+    paths = {key: portable(config[key]) for key in ("out_dir", "vae_checkpoint", "init_from", "feature_cache")
+             if key in config}
+    return {**config, **paths, "data": data}
 
 
 def main() -> int:
@@ -97,13 +99,14 @@ def main() -> int:
         "rule_met": report["choice"].get("rule_met", False), "eligible": report["choice"].get("eligible", []),
         "heldout_readers": HELD_OUT, "prepare_stride": PREPARE_STRIDE,
         "heldout": {name: r["heldout"] for name, r in report["runs"].items()},
-        "dev": {name: r["dev"] for name, r in report["runs"].items()},
+        "dev": {name: r["dev"] for name, r in report["runs"].items() if "dev" in r},
         "reference": report["reference"],
         "unseen": {"espeak": espeak, "heldout_readers": held, "targets": [list(t) for t in TARGETS],
                    "missed": missed},
         "train_clips": report["train_clips"], "heldout_clips": report["heldout_clips"],
-        "training": {"config": config, "steps": entry["steps"], "seconds": round(entry["seconds"]),
-                     "note": entry["note"]},
+        "start": report.get("start"),  # the model the fine-tuning started from, on the same held-out clips
+        "training": {"config": config, "prepare_stride": PREPARE_STRIDE, "steps": entry["steps"],
+                     "seconds": round(entry["seconds"]), "note": entry["note"]},
         "command": ("python experiments/motion_training.py WORK --fixtures ../shared/fixtures "
                     "&& python tools/ship_default.py WORK"),
         "hardware": f"{platform.processor() or platform.machine()}, CPU only, one thread per training process",
