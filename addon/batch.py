@@ -84,6 +84,11 @@ def parse_args(args: list[str]) -> argparse.Namespace:
     parser.add_argument("--start-frame", type=int, default=1, help="frame where the speech starts (default: 1)")
     parser.add_argument("--strength", type=float, default=1.0, help="motion strength (default: 1)")
     parser.add_argument("--smoothing", type=float, default=0.5, help="smoothing 0..1 (default: 0.5)")
+    parser.add_argument("--arm-mode", choices=("auto", "proportional", "positions"), default="auto",
+                        help="how the speaker's arms fit the rig's: proportional keeps the speaker's arm angles, "
+                             "positions the take's hand positions (a rig with longer arms holds them forward); "
+                             "auto: proportional wherever the rig's arm proportions differ from the speaker's "
+                             "(default: auto)")
     parser.add_argument("--usd", action="store_true", help="write OUT/<audio stem>.usd")
     parser.add_argument("--usd-writer", choices=("sdt", "blender"), default="sdt",
                         help="sdt: our UsdSkel writer (any Blender); blender: Blender's exporter (4.1+)")
@@ -179,9 +184,11 @@ def prepare_rig(rig: str, armature: str = "") -> bpy.types.Object:
     """The armature to animate: found in the scene, or brought in from the default character or a rig file."""
     if rig != "default" and rig in bpy.data.objects and Path(rig).suffix.lower() not in RIG_FILE_SUFFIXES:
         obj = bpy.data.objects[rig]
-        if obj.type != "ARMATURE":
-            raise BatchError(f"--rig {rig!r} is a {obj.type.lower()}, not an armature")
-        return obj
+        armature_obj = _module("bake.rig_access").armature_of(obj)  # a character's mesh stands for its armature
+        if armature_obj is None:
+            raise BatchError(f"--rig {rig!r} is a {obj.type.lower()} with no armature (no Armature modifier, no "
+                             "armature parent)")
+        return armature_obj
     path = _default_rig_file() if rig == "default" else Path(rig).expanduser()
     if not path.is_file():
         raise BatchError(f"--rig {rig!r}: no object of that name in the scene and no such file"
@@ -278,6 +285,8 @@ def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: st
     action = strip.action
     start, end = round(strip.frame_start), round(strip.frame_end)
     entry: dict = {"action": action.name, "frames": [start, end], "outputs": {}}
+    if "sdt_bake" in action:  # what the bake used and how well the rig followed (reach, warnings, arm mode)
+        entry["bake"] = json.loads(action["sdt_bake"])
     if args.takes:
         entry["outputs"]["take"] = str(out / f"{stem}.take.npz")
     if args.preview:
@@ -310,8 +319,24 @@ def _write_summary(path: Path, summary: dict) -> None:
     atomic_write(path, lambda f: f.write((json.dumps(summary, indent=2) + "\n").encode()))
 
 
-def _prepare(args: argparse.Namespace, work: Path) -> tuple[Path, str]:
-    """Open the scene, register the add-on, bring in the rig, set fps and the take; save it as the base file."""
+def _detection_summary(obj: bpy.types.Object) -> dict:
+    """What the rig map (detected, or the one given) resolves on the armature; BatchError when it cannot."""
+    settings = bpy.context.scene.sdt
+    bridge = _module("bake.bridge")
+    try:
+        detection = bridge.resolve_rigmap(obj, settings.rigmap_mode, settings.rigmap_builtin, settings.rigmap_file)
+    except Exception as exc:
+        from sdt_core.errors import SdtError
+
+        if not isinstance(exc, SdtError):
+            raise
+        raise BatchError(f"rig map: {exc}") from exc
+    return detection.summary()
+
+
+def _prepare(args: argparse.Namespace, work: Path) -> tuple[Path, str, dict]:
+    """Open the scene, register the add-on, bring in the rig, set fps and the take; save it as the base file.
+    Returns the base file, the armature's name and what the rig map resolves on it."""
     if args.scene:
         scene_file = Path(args.scene).expanduser()
         if not scene_file.is_file():
@@ -333,6 +358,7 @@ def _prepare(args: argparse.Namespace, work: Path) -> tuple[Path, str]:
         settings.model_path = str(model.resolve())
     settings.start_frame = args.start_frame
     settings.strength, settings.smoothing = args.strength, args.smoothing
+    settings.arm_mode = args.arm_mode.upper()
     settings.action_name = ""
     if args.python:
         os.environ["SDT_PYTHON"] = args.python
@@ -342,7 +368,7 @@ def _prepare(args: argparse.Namespace, work: Path) -> tuple[Path, str]:
     result = bpy.ops.wm.save_as_mainfile(filepath=str(base), copy=True)
     if result != {"FINISHED"}:
         raise BatchError(f"cannot save the prepared scene: {result}")
-    return base, obj.name
+    return base, obj.name, _detection_summary(obj)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -359,10 +385,10 @@ def run(args: argparse.Namespace) -> int:
         return 2
     summary: dict = {"blender": bpy.app.version_string, "rig": args.rig, "map": args.map or "auto",
                      "model": args.model or "default", "template": str(args.template), "seed": args.seed,
-                     "takes": [], "ok": 0, "failed": 0}
+                     "arm_mode": args.arm_mode, "takes": [], "ok": 0, "failed": 0}
     try:
         try:
-            base, armature = _prepare(args, work)
+            base, armature, summary["rig_map"] = _prepare(args, work)
         except BatchError as exc:
             print(f"sdt-batch: {exc}", file=sys.stderr)
             summary["error"] = str(exc)

@@ -24,7 +24,7 @@ from mathutils import Quaternion
 
 import addon
 from addon import blender_compat
-from addon.bake import bridge, direct_pose
+from addon.bake import bake_job, direct_pose
 from addon.bake import takes as take_tracks
 from rigs import default_character
 
@@ -53,26 +53,28 @@ def _counts() -> tuple:
 
 
 class _Captured:
-    """Wraps bridge.apply_lifted to keep the lifted take the operator baked (the operator deletes its files)."""
+    """Keeps the lifted take of each bake the operator runs (the operator deletes its files), and its time."""
 
     def __init__(self) -> None:
         self.lifted = []
         self.seconds = []
-        self._orig = bridge.apply_lifted
+        self._orig = bake_job.BakeJob.run
 
     def __enter__(self):
-        def wrapped(obj, rigmap, lifted, **kwargs):
+        capture = self
+
+        def wrapped(job):
             start = time.perf_counter()
-            out = self._orig(obj, rigmap, lifted, **kwargs)
-            self.seconds.append(time.perf_counter() - start)
-            self.lifted.append(lifted)
+            out = capture._orig(job)
+            capture.seconds.append(time.perf_counter() - start)
+            capture.lifted.append(job.lifted)
             return out
 
-        bridge.apply_lifted = wrapped
+        bake_job.BakeJob.run = wrapped
         return self
 
     def __exit__(self, *exc) -> None:
-        bridge.apply_lifted = self._orig
+        bake_job.BakeJob.run = self._orig
 
 
 class AddonTestCase(BlenderTestCase):
@@ -254,7 +256,20 @@ class ErrorTest(AddonTestCase):
         bpy.context.scene.collection.objects.link(mesh)
         bpy.context.view_layer.objects.active = mesh
         bpy.context.scene.sdt.audio_path = str(AUDIO)
-        self.assert_refused("not an armature")
+        self.assert_refused("mesh with no armature")
+
+    def test_a_selected_mesh_stands_for_its_armature(self):
+        """The character's mesh selected (as a user clicks on the body) generates onto the armature it deforms."""
+        from addon.ui.generate_operator import collect_settings
+
+        self.load_character()
+        body = bpy.data.objects[default_character.BODY_NAME]
+        for obj in bpy.context.view_layer.objects:
+            obj.select_set(obj is body)
+        bpy.context.view_layer.objects.active = body
+        settings, detection = collect_settings(bpy.context)
+        self.assertEqual(settings.armature, ARMATURE)
+        self.assertTrue(detection.ok)
 
     def test_missing_required_bones(self):
         arm = bpy.data.objects.new("Stick", bpy.data.armatures.new("Stick"))

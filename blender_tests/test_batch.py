@@ -146,6 +146,38 @@ class BatchTest(BlenderTestCase):
         self.assertEqual(len(info["joint_order"]), 56)  # the default character's bones
         self.assertEqual(info["fps"], 24.0)
 
+    def test_a_rig_alone_in_the_scene_with_no_map_says_what_was_detected(self):
+        """A Biped-style armature no map was written for, the only object of the user's scene (the bpy module's
+        batch crashed there restoring the selection, and left the baked action behind with 0 users): the take is
+        baked, every action has a user, and the summary lists what auto-detection mapped (the fingers too)."""
+        from procedural_rigs import build_biped
+
+        scene_file = self.out / "biped_alone.blend"
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        build_biped(skin=False)
+        self.assertEqual([o.name for o in bpy.data.objects], ["Bip01"])
+        bpy.ops.wm.save_as_mainfile(filepath=str(scene_file))
+        proc = run_batch(["--scene", str(scene_file), "--audio", str(SPEECH[0]), "--rig", "Bip01",
+                          "--out", str(self.out), "--blend", "--template", "row:0"])
+        self.assertEqual(proc.returncode, 0, proc.stdout + proc.stderr)
+        summary = self.summary()
+        detected = summary["rig_map"]
+        self.assertEqual(detected["missing_required"], [])
+        self.assertEqual(detected["mapped"]["upper_arm.L"], "Bip01 L UpperArm")
+        self.assertEqual(detected["mapped"]["index.01.L"], "Bip01 L Finger1")
+        fingers = [role for role in detected["mapped"] if role.split(".")[0] in ("thumb", "index", "middle", "ring",
+                                                                                  "pinky")]
+        self.assertEqual(len(fingers), 30, detected["mapped"])
+        take = summary["takes"][0]
+        self.assertTrue(take["ok"], take)
+        self.assertEqual(take["bake"]["warnings"], [])
+        self.assertLess(max(take["bake"]["reach"].values()), 0.02)
+        self.assertEqual(summary["arm_mode"], "auto")
+        self.assertEqual(take["bake"]["arm_mode"], "proportional")  # its arms are long for its shoulders
+        bpy.ops.wm.open_mainfile(filepath=take["outputs"]["blend"])
+        self.assertEqual([a.name for a in bpy.data.actions if a.users == 0], [])
+        self.assertEqual(bpy.data.objects["Bip01"].animation_data.action.name, take["action"])
+
     def test_a_users_rig_file_with_a_scene(self):
         """An FBX character brought into a scene file of the user's, mapped automatically, exported to USD."""
         scene_file = self.out / "user_scene.blend"

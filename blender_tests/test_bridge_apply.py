@@ -7,7 +7,7 @@ import numpy as np
 from helpers import BlenderTestCase
 
 from addon import blender_compat
-from addon.bake import bridge
+from addon.bake import bake_job, bridge
 from rigs import default_character
 
 CHARACTER = default_character.BLEND
@@ -53,13 +53,20 @@ class BridgeTest(BlenderTestCase):
         bpy.context.view_layer.objects.active = obj
         bpy.ops.object.mode_set(mode="POSE")
         bpy.context.scene.frame_set(7)
-        before = (len(bpy.data.objects), sorted(a.name for a in bpy.data.actions),
-                  sum(len(pb.constraints) for pb in obj.pose.bones))
+        obj.pose.bones["forearm.L"].location = (0.01, 0.02, 0.0)  # a pose of the user's, outside any action
+        obj.pose.bones["forearm.L"].scale = (1.0, 1.1, 1.0)
+
+        def state():
+            return (len(bpy.data.objects), sorted(a.name for a in bpy.data.actions),
+                    sum(len(pb.constraints) for pb in obj.pose.bones),
+                    [tuple(round(v, 6) for row in pb.matrix_basis for v in row) for pb in obj.pose.bones])
+
+        before = state()
 
         def broken(*_args, **_kwargs):
             raise RuntimeError("bake failed on purpose")
 
-        original, bridge.bake_visual = bridge.bake_visual, broken
+        original, bake_job.BakeJob._reach_check = bake_job.BakeJob._reach_check, broken
         try:
             bridge.apply_lifted(obj, rigmap, _fake_lifted(obj, rigmap), start_frame=1, action_name="take")
         except RuntimeError as exc:
@@ -67,11 +74,9 @@ class BridgeTest(BlenderTestCase):
         else:
             message = ""
         finally:
-            bridge.bake_visual = original
+            bake_job.BakeJob._reach_check = original
         assert message == "bake failed on purpose"
-        after = (len(bpy.data.objects), sorted(a.name for a in bpy.data.actions),
-                 sum(len(pb.constraints) for pb in obj.pose.bones))
-        assert after == before
+        assert state() == before
         assert obj.animation_data.action == prior
         assert obj.mode == "POSE"
         assert bpy.context.scene.frame_current == 7

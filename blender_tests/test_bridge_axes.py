@@ -6,6 +6,10 @@ bone's tail must move the right way: fingers and thumbs toward the palm (the pal
 index and pinky knuckles, by the hand's chirality), the jaw's and the lids' tails down (each direction taken
 perpendicular to the bone, the only way its tail can move). Brows must rise when slid
 along their axis. The best axis of the six is printed for each group, so a wrong entry names its fix.
+
+The axes the bake measures from the rest pose where a map sets none (``addon.bake.rig_axes``) get the same check
+on the 3ds-Max-Biped-style rig (no map; fingers rolled one way on the left and the other on the right) and on
+GENEA Geneva and RobotExpressive with their maps' ``axes`` ignored.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ import math
 
 import bpy
 from helpers import RIGS, BlenderTestCase, enable_rigify, import_rig
-from mathutils import Quaternion, Vector
+from mathutils import Matrix, Quaternion, Vector
 
 from addon.bake import bridge
 from rigs import default_character
@@ -38,10 +42,22 @@ def _palm_normal(obj, detection, side: str) -> Vector | None:
     return -normal if side == "L" else normal
 
 
+def _down(obj) -> Vector:
+    """The scene's down in the armature's own space (an FBX armature is Y up under a turned object)."""
+    return (obj.matrix_world.to_3x3().inverted() @ DOWN).normalized()
+
+
 def _tip(obj, detection, role: str, bone: str) -> Vector:
     """A point fixed to the bone, in its rest-local frame: the next joint's rest head, or (last joint) the joint
-    continued by the previous segment; importers guess bone tails, so the tail itself may point anywhere."""
+    continued by the previous segment; for a jaw or a lid its farthest descendant's head (GENEA's chin null).
+    Importers guess bone tails, so the tail itself may point anywhere; it is the last resort."""
     bones = obj.data.bones
+    if axis_group(role) in ("jaw", "eyelid"):
+        head = Vector(bones[bone].head_local)
+        below = [Vector(c.head_local) for c in bones[bone].children_recursive]
+        below = [p for p in below if (p - head).length > 1e-6 * bones[bone].length]
+        point = max(below, key=lambda p: (p - head).length) if below else Vector(bones[bone].tail_local)
+        return bones[bone].matrix_local.inverted() @ point
     part, _, rest = role.partition(".")
     joint, _, side = rest.partition(".")
     nxt = {"01": "02", "02": "03"}.get(joint)
@@ -56,14 +72,17 @@ def _tip(obj, detection, role: str, bone: str) -> Vector:
     return bones[bone].matrix_local.inverted() @ point
 
 
-def _moved(obj, control: str, bone: str, tip: Vector, axis: str, slide: bool) -> tuple[Vector, Vector]:
+def _moved(obj, control: str, bone: str, tip: Vector, axis: str | Vector, slide: bool) -> tuple[Vector, Vector]:
     """``(motion, bone direction)``: how the tip (the bone's head, for a slide) moves when the control goes from
     its rest to +ANGLE about ``axis`` (or 1 cm along it), as the bake keys it; the control's pose is put back."""
     pbone = obj.pose.bones[control]
     saved = (pbone.rotation_mode, tuple(pbone.location), tuple(pbone.rotation_quaternion),
              tuple(pbone.rotation_euler))
-    vec = [0.0, 0.0, 0.0]
-    vec["XYZ".index(axis[-1])] = -1.0 if axis.startswith("-") else 1.0
+    if isinstance(axis, str):
+        vec = Vector((0.0, 0.0, 0.0))
+        vec["XYZ".index(axis[-1])] = -1.0 if axis.startswith("-") else 1.0
+    else:
+        vec = Vector(axis)
 
     def point() -> Vector:
         posed = obj.pose.bones[bone]
@@ -76,7 +95,7 @@ def _moved(obj, control: str, bone: str, tip: Vector, axis: str, slide: bool) ->
     before = point()
     along = (before - Vector(obj.pose.bones[bone].head)).normalized()
     if slide:
-        pbone.location = Vector(vec) * 0.01
+        pbone.location = vec * 0.01
     else:
         pbone.rotation_quaternion = Quaternion(vec, ANGLE)
     bpy.context.view_layer.update()
@@ -98,7 +117,7 @@ def _scores(obj, detection) -> tuple[dict[str, dict[str, float]], dict[str, str]
             continue
         side = role[-1] if role[-2] == "." else ""
         want = _palm_normal(obj, detection, side) if group in ("finger", "thumb") else (
-            -DOWN if group == "brow" else DOWN)
+            -_down(obj) if group == "brow" else _down(obj))
         if want is None:
             continue
         key = f"{group}.{side}" if side else group
@@ -114,7 +133,63 @@ def _scores(obj, detection) -> tuple[dict[str, dict[str, float]], dict[str, str]
     return out, roles
 
 
+def _want(obj, detection, role: str) -> Vector | None:
+    group = axis_group(role)
+    side = role[-1] if role[-2] == "." else ""
+    if group in ("finger", "thumb"):
+        return _palm_normal(obj, detection, side)
+    return -_down(obj) if group == "brow" else _down(obj)
+
+
+def _measured_scores(obj, detection) -> dict[str, float]:
+    """Role -> cosine between a bone's motion about its measured axis and where it should go (all measured roles).
+
+    The axes are measured on the rest pose, so every bone is put at rest first (RobotExpressive's glTF import poses
+    its arms and fingers away from their rest); a parent's pose turns a joint and its palm alike."""
+    from addon.bake import rig_axes, rig_geometry
+
+    for pbone in obj.pose.bones:
+        pbone.matrix_basis = Matrix.Identity(4)
+    bpy.context.view_layer.update()
+    frame = rig_geometry.frame_rotation(obj, detection)
+    measured = rig_axes.measured_axes(obj, detection, frame)
+    out = {}
+    for role, axis in measured.items():
+        bone, control = detection.mapped[role], detection.control(role)
+        group = axis_group(role)
+        want = _want(obj, detection, role)
+        if want is None:
+            continue
+        moved, along = _moved(obj, control, bone, _tip(obj, detection, role, bone), Vector(axis), group == "brow")
+        toward = want if group == "brow" else (want - want.dot(along) * along).normalized()
+        out[role] = moved.normalized().dot(toward) if moved.length > 1e-9 else -1.0
+    return out
+
+
 class AxesTest(BlenderTestCase):
+    def _check_measured(self, obj, label: str) -> None:
+        detection = bridge.resolve_rigmap(obj)
+        scores = _measured_scores(obj, detection)
+        fingers = [r for r in scores if axis_group(r) in ("finger", "thumb")]
+        print(f"\n    [{label}, measured] {len(scores)} roles ({len(fingers)} finger joints), worst "
+              f"{min(scores.values()):+.2f} ({min(scores, key=scores.get)})", end="")
+        assert len(fingers) == sum(axis_group(r) in ("finger", "thumb") for r in detection.mapped), scores
+        wrong = {role: round(cos, 2) for role, cos in scores.items() if cos < 0.3}
+        assert not wrong, f"{label}: measured axes move the wrong way: {wrong}"
+
+    def test_measured_axes_on_the_biped_style_rig(self):
+        """No map, no axes: every finger joint of the Biped-style rig curls toward its palm about the measured axis."""
+        from procedural_rigs import build_biped
+
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        self._check_measured(build_biped(skin=False), "biped")
+
+    def test_measured_axes_agree_with_the_fixture_maps(self):
+        """GENEA Geneva and RobotExpressive with their maps' axes ignored: the measured axes flex them right."""
+        self._check_measured(import_rig(RIGS / "genea_geneva" / "GenevaModel_v2_Tpose_Final.fbx")[0], "genea")
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        self._check_measured(import_rig(RIGS / "robot_expressive" / "RobotExpressive.glb")[0], "robot")
+
     def _check(self, obj, label: str) -> None:
         detection = bridge.resolve_rigmap(obj)
         scores, roles = _scores(obj, detection)

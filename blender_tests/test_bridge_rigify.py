@@ -6,9 +6,10 @@ from __future__ import annotations
 import bpy
 from helpers import BlenderTestCase, enable_rigify
 from mathutils import Vector
+from test_bridge_upper_body import _made_up_take, in_armature
 
 from addon import blender_compat
-from addon.bake import bridge
+from addon.bake import bake_job, bridge
 
 
 class RigifyBakeTest(BlenderTestCase):
@@ -24,7 +25,6 @@ class RigifyBakeTest(BlenderTestCase):
             self.rig.pose.bones[f"upper_arm_parent.{side}"]["IK_FK"] = 0.0
 
     def _lifted(self, frames: int = 8):
-        from test_bridge_upper_body import _made_up_take
 
         from sdt_core.lifting import LiftedTake
 
@@ -44,6 +44,7 @@ class RigifyBakeTest(BlenderTestCase):
             assert all(k.co[1] == 1.0 for k in curve.keyframe_points)
         assert not any(o.name.startswith(bridge.HELPER_PREFIX) for o in bpy.data.objects)
         arm = lifted.rig.upper_arms[0] + lifted.rig.forearms[0]
+        lifted = in_armature(rig, self.rigmap, lifted)
         worst = 0.0
         for i in range(lifted.num_frames):
             bpy.context.scene.frame_set(1 + i)
@@ -62,11 +63,11 @@ class RigifyBakeTest(BlenderTestCase):
         def broken(*_args, **_kwargs):
             raise RuntimeError("bake failed on purpose")
 
-        original, bridge.bake_visual = bridge.bake_visual, broken
+        original, bake_job.BakeJob._reach_check = bake_job.BakeJob._reach_check, broken
         try:
             with self.assertRaises(RuntimeError):
                 bridge.apply_lifted(rig, self.rigmap, self._lifted(), start_frame=1, action_name="take")
         finally:
-            bridge.bake_visual = original
+            bake_job.BakeJob._reach_check = original
         assert all(rig.pose.bones[f"upper_arm_parent.{s}"]["IK_FK"] == 0.0 for s in "LR")
         assert (sorted(a.name for a in bpy.data.actions), len(bpy.data.objects)) == before

@@ -30,10 +30,23 @@ def _wave(amp_deg, freq=1.0, phase=0.0, n: int = N) -> np.ndarray:
     return np.deg2rad(amp_deg) * np.sin(2 * np.pi * freq * t + phase)
 
 
+def in_armature(obj, rigmap, lifted):
+    """A lifted take (rig space) in the armature's own space, where the baked bones are measured."""
+    from addon.bake import rig_geometry
+    from sdt_core.lifting.rig_frame import to_armature
+
+    return to_armature(lifted, rig_geometry.frame_rotation(obj, rigmap))
+
+
 def _made_up_take(obj, rigmap, n: int = N):
-    """A take whose trunk leans, head turns, shoulders shrug on top of the lean, eyes blink and brows raise."""
+    """A take whose trunk leans, head turns, shoulders shrug on top of the lean, eyes blink and brows raise.
+
+    Built in the armature's space (around its posed shoulders), handed over in rig space as the core's are.
+    """
+    from addon.bake import rig_geometry
     from sdt_core.lifting import LiftedTake
     from sdt_core.lifting.posing import pose_upper_body
+    from sdt_core.lifting.rig_frame import to_armature
     from sdt_core.lifting.rotations import euler_to_quaternion
 
     rig = bridge.measure_rig(obj, rigmap)
@@ -48,11 +61,12 @@ def _made_up_take(obj, rigmap, n: int = N):
     wrist = elbow + rig.forearms[0] * np.array([0.0, -1.0, 0.0])
     pole = elbow + np.array([0.0, 0.3, 0.0])
     blink = np.clip(np.sin(np.linspace(0.0, 3.0, n)), 0.0, 1.0)
-    return LiftedTake(fps=24.0, rig=rig, shoulder=shoulder, elbow=elbow, wrist=wrist, elbow_pole=pole,
+    made = LiftedTake(fps=24.0, rig=rig, shoulder=shoulder, elbow=elbow, wrist=wrist, elbow_pole=pole,
                       head_rotation=head, head_quaternion=head_q, jaw=np.zeros(n),
                       finger_curl=np.zeros((n, 2, 5, 3)), eyelids=np.stack([blink, 0.5 * blink], axis=-1),
                       brows=np.stack([1.0 - blink, blink], axis=-1), arm_depth_sign=np.ones((n, 2, 2), np.int8),
                       torso_rotation=torso, torso_quaternion=torso_q)
+    return to_armature(made, rig_geometry.frame_rotation(obj, rigmap).T)  # armature -> rig space
 
 
 def _turn(obj, name: str) -> Quaternion:

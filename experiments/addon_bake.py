@@ -1,16 +1,18 @@
 """Benchmark: the add-on's "Generate from audio" on 60 s of speech, in either Blender.
 
-    blender -b --factory-startup --python experiments/addon_bake.py -- [--seconds 60] [--repeat 1]  (3.4: worker)
-    .venv/bin/python experiments/addon_bake.py [--seconds 60] [--repeat 1]                     (bpy 5.0: in-process)
+    blender -b --factory-startup --python experiments/addon_bake.py -- [--seconds 60] [--repeat 1] [--rig R]  (3.4)
+    .venv/bin/python experiments/addon_bake.py [--seconds 60] [--repeat 1] [--rig R] [--no-usd]    (bpy 5.0)
 
 Tiles ``sdt_core/data/demo_speech.wav`` (12 s, 32-bit float) into a temporary 16-bit PCM WAV of ``--seconds``,
-opens ``rigs/default_character/character.blend``, registers the add-on, sets the scene to 24 fps and runs
-``bpy.ops.sdt.generate_gestures()`` with the default model (none set: the core finds
-``sdt_core/data/default_model.safetensors``). Times, per run:
+brings in the rig (``--rig``: ``default``, ``rigs/default_character/character.blend``; ``genea``, the GENEA Geneva
+FBX of the fixtures; ``biped``, the 3ds-Max-Biped-style rig of ``blender_tests/procedural_rigs.py``), registers the
+add-on, sets the scene to 24 fps and runs ``bpy.ops.sdt.generate_gestures()`` with the default model (none set: the
+core finds ``sdt_core/data/default_model.safetensors``). Times, per run:
 
 * **core**: generation + lifting, from ``launch.start`` until the operator gets the result (in a worker process,
   Python and torch start-up included, or in-process in a thread: the table says which);
-* **bake**: ``bridge.apply_lifted`` (empties, IK, pole calibration, ``nla.bake``, clean-up);
+* **bake**: ``bake_job.BakeJob.run`` (every channel computed, keyed with ``foreach_set``, the reach check); on a
+  tree from before the BakeJob (the IK bake), ``bridge.apply_lifted``, so the same script times both;
 * **operator**: the whole ``bpy.ops.sdt.generate_gestures()`` call (settings, rig measuring, core, loading the
   lifted tracks, bake, sound strip);
 * **USD**: ``export.export_usd`` of the baked take with the SDT writer (a .usdc with the skinned mesh and the
@@ -53,6 +55,8 @@ from rigs import default_character  # noqa: E402
 SOURCE = REPO / "sdt_core" / "data" / "demo_speech.wav"
 CHARACTER = default_character.BLEND
 ARMATURE = default_character.NAME
+GENEA = REPO.parent / "shared" / "fixtures" / "rigs" / "genea_geneva" / "GenevaModel_v2_Tpose_Final.fbx"
+RIGS = ("default", "genea", "biped")
 FPS = 24
 GOAL_S = 10.0
 
@@ -106,17 +110,30 @@ def tiled_wav(source: Path, seconds: float, out: Path) -> Path:
     return out
 
 
+def _bake_job():
+    """The BakeJob class, or None on a tree from before it (the IK bake through ``bridge.apply_lifted``)."""
+    try:
+        from addon.bake import bake_job
+    except ImportError:
+        return None
+    return bake_job.BakeJob
+
+
 class Timer:
-    """Patches launch.start, generate_operator.finish and bridge.apply_lifted to time the operator's parts."""
+    """Patches launch.start, the operator's hand-over of the result (``generate_operator.start_bake``, or ``finish``
+    before it) and the bake (``BakeJob.run``, or ``bridge.apply_lifted`` before it) to time the operator's parts."""
 
     def __init__(self) -> None:
         self.marks: dict[str, float] = {}
         self.mode = "?"
         self.frames = 0
-        self._saved = (launch.start, generate_operator.finish, bridge.apply_lifted)
+        self.job_class = _bake_job()
+        self._handover = "start_bake" if hasattr(generate_operator, "start_bake") else "finish"
+        self._saved = (launch.start, getattr(generate_operator, self._handover), bridge.apply_lifted,
+                       self.job_class.run if self.job_class else None)
 
     def __enter__(self) -> Timer:
-        start, finish, apply_lifted = self._saved
+        start, handover, apply_lifted, job_run = self._saved
 
         def timed_start(*args, **kwargs):
             self.marks["core_start"] = time.perf_counter()
@@ -124,9 +141,9 @@ class Timer:
             self.mode = job.mode
             return job
 
-        def timed_finish(*args, **kwargs):
+        def timed_handover(*args, **kwargs):
             self.marks["core_end"] = time.perf_counter()
-            return finish(*args, **kwargs)
+            return handover(*args, **kwargs)
 
         def timed_apply(obj, rigmap, lifted, **kwargs):
             self.frames = lifted.num_frames
@@ -136,19 +153,54 @@ class Timer:
             finally:
                 self.marks["bake"] = time.perf_counter() - t0
 
-        launch.start, generate_operator.finish, bridge.apply_lifted = timed_start, timed_finish, timed_apply
+        def timed_run(job):
+            self.frames = job.lifted.num_frames
+            t0 = time.perf_counter()
+            try:
+                return job_run(job)
+            finally:
+                self.marks["bake"] = time.perf_counter() - t0
+
+        launch.start = timed_start
+        setattr(generate_operator, self._handover, timed_handover)
+        if self.job_class is not None:
+            self.job_class.run = timed_run
+        else:
+            bridge.apply_lifted = timed_apply
         return self
 
     def __exit__(self, *exc) -> None:
-        launch.start, generate_operator.finish, bridge.apply_lifted = self._saved
+        start, handover, apply_lifted, job_run = self._saved
+        launch.start, bridge.apply_lifted = start, apply_lifted
+        setattr(generate_operator, self._handover, handover)
+        if self.job_class is not None:
+            self.job_class.run = job_run
 
     @property
     def core(self) -> float:
         return self.marks["core_end"] - self.marks["core_start"]
 
 
-def setup(audio: Path) -> bpy.types.Object:
-    bpy.ops.wm.open_mainfile(filepath=str(CHARACTER))
+def bring_in(rig: str) -> bpy.types.Object:
+    """The armature to bake onto, in a fresh scene (the default character's file, or an empty one with the rig)."""
+    if rig == "default":
+        bpy.ops.wm.open_mainfile(filepath=str(CHARACTER))
+        return bpy.data.objects[ARMATURE]
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    if rig == "biped":
+        sys.path.insert(0, str(REPO / "blender_tests"))
+        from procedural_rigs import build_biped
+
+        return build_biped()
+    if bpy.app.version < (4, 0, 0) and "bool" not in vars(np):  # 3.4's FBX/glTF importers still use np.bool
+        np.bool = bool
+    before = set(bpy.data.objects)
+    bpy.ops.import_scene.fbx(filepath=str(GENEA))
+    return next(o for o in bpy.data.objects if o not in before and o.type == "ARMATURE")
+
+
+def setup(audio: Path, rig: str) -> bpy.types.Object:
+    obj = bring_in(rig)
     if not hasattr(bpy.types.Scene, "sdt"):
         addon.register()
     scene = bpy.context.scene
@@ -159,7 +211,6 @@ def setup(audio: Path) -> bpy.types.Object:
     settings.take_mode = "TEMPLATE"
     settings.template_index = 0
     settings.start_frame = 1
-    obj = bpy.data.objects[ARMATURE]
     bpy.context.view_layer.objects.active = obj
     return obj
 
@@ -188,8 +239,8 @@ def time_usd(obj: bpy.types.Object, path: Path) -> dict:
             "usd_mb": path.stat().st_size / 1e6}
 
 
-def run_once(audio: Path, work: Path) -> dict:
-    obj = setup(audio)
+def run_once(audio: Path, work: Path, rig: str, usd: bool) -> dict:
+    obj = setup(audio, rig)
     with Timer() as timer:
         t0 = time.perf_counter()
         result = bpy.ops.sdt.generate_gestures()
@@ -197,14 +248,18 @@ def run_once(audio: Path, work: Path) -> dict:
     if result != {"FINISHED"}:
         raise SystemExit(f"Generate from audio did not finish: {result}")
     action = obj.animation_data.action
-    return {"mode": timer.mode, "frames": timer.frames, "core": timer.core, "bake": timer.marks["bake"],
-            "operator": total, "action": action.name, **time_usd(obj, work / "bench.usdc")}
+    out = {"mode": timer.mode, "frames": timer.frames, "core": timer.core, "bake": timer.marks["bake"],
+           "operator": total, "action": action.name, "bake_kind": "BakeJob" if timer.job_class else "IK bake"}
+    return {**out, **time_usd(obj, work / "bench.usdc")} if usd else out
 
 
 def _args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="length of the tiled speech (default 60)")
     parser.add_argument("--repeat", type=int, default=1, help="runs (each reopens the character; default 1)")
+    parser.add_argument("--rig", choices=RIGS, default="default",
+                        help="default character, GENEA Geneva (fixtures) or the Biped-style rig (default: default)")
+    parser.add_argument("--no-usd", action="store_true", help="skip the USD export")
     return parser.parse_args(argv)
 
 
@@ -214,21 +269,24 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="sdt_bench_"))
     try:
         audio = tiled_wav(SOURCE, args.seconds, work / f"speech_{args.seconds:g}s.wav")
-        runs = [run_once(audio, work) for _ in range(args.repeat)]
+        runs = [run_once(audio, work, args.rig, not args.no_usd) for _ in range(args.repeat)]
     finally:
         shutil.rmtree(work, ignore_errors=True)
     kind = "bpy module" if not Path(bpy.app.binary_path or "").name.startswith("blender") else "binary"
     print()
     print(f"Blender {bpy.app.version_string} ({kind}), {platform.python_implementation()} "
           f"{platform.python_version()}, {os.cpu_count()} CPUs, {datetime.date.today().isoformat()}")
-    print(f"speech: {args.seconds:g} s (tiled {SOURCE.name}), scene {FPS} fps, default model, template row 0")
-    print("| run | frames | core mode | core (generate + lift) | apply_lifted (bake) | core + bake | operator |")
+    print(f"speech: {args.seconds:g} s (tiled {SOURCE.name}), scene {FPS} fps, default model, template row 0, "
+          f"rig {args.rig}")
+    print("| run | frames | core mode | core (generate + lift) | bake | core + bake | operator |")
     print("|---|---|---|---|---|---|---|")
     for i, r in enumerate(runs, 1):
         both = r["core"] + r["bake"]
-        print(f"| {i} | {r['frames']} | {r['mode']} | {r['core']:.2f} s | {r['bake']:.2f} s | {both:.2f} s"
-              f"{' (goal met)' if both < GOAL_S else ' (over the 10 s goal)'} | {r['operator']:.2f} s |")
+        print(f"| {i} | {r['frames']} | {r['mode']} | {r['core']:.2f} s | {r['bake']:.2f} s ({r['bake_kind']}) | "
+              f"{both:.2f} s{' (goal met)' if both < GOAL_S else ' (over the 10 s goal)'} | {r['operator']:.2f} s |")
     print()
+    if args.no_usd:
+        return
     print("| run | USD writer mode | extract (evaluated pose, mesh) | write | USD export | .usdc size |")
     print("|---|---|---|---|---|---|")
     for i, r in enumerate(runs, 1):

@@ -86,6 +86,10 @@ class RigMap:
         """``(axis index 0/1/2 for X/Y/Z, sign ±1.0)`` a role rotates (or slides) about when driven positively."""
         return role_axis(self.axes, role)
 
+    def explicit_axis(self, role: str) -> tuple[int, float] | None:
+        """The axis the map's ``axes`` sets for a role, or None (then the bake measures it)."""
+        return explicit_axis(self.axes, role)
+
     def to_json(self) -> dict[str, Any]:
         """The map as the JSON object ``load_map`` reads back."""
         data: dict[str, Any] = {"format": FORMAT, "version": VERSION, "name": self.name,
@@ -109,14 +113,25 @@ def role_amount(amounts: Mapping[str, float], channel: str) -> float:
     return float(amounts.get(channel, AMOUNTS[channel][0]))
 
 
-def role_axis(axes: Mapping[str, str], role: str) -> tuple[int, float]:
-    """The local axis of ``role`` in an ``axes`` table: the side's key, else the group's, else the default."""
+def explicit_axis(axes: Mapping[str, str], role: str) -> tuple[int, float] | None:
+    """The axis an ``axes`` table sets for ``role`` (the role's key, else the side's, else the group's), or None
+    when it sets none (the bake then measures the axis from the rest pose)."""
     group = axis_group(role)
     if group is None:
         raise KeyError(f"role {role!r} has no rotation axis group; groups: {', '.join(AXIS_GROUPS)}")
     side = side_of(role)
-    text = axes.get(role) or (axes.get(f"{group}.{side}") if side else None)
-    text = text or axes.get(group) or AXIS_DEFAULTS[group]
+    text = axes.get(role) or (axes.get(f"{group}.{side}") if side else None) or axes.get(group)
+    if text is None:
+        return None
+    return "XYZ".index(text[-1]), -1.0 if text.startswith("-") else 1.0
+
+
+def role_axis(axes: Mapping[str, str], role: str) -> tuple[int, float]:
+    """The local axis of ``role`` in an ``axes`` table: the side's key, else the group's, else the default."""
+    found = explicit_axis(axes, role)
+    if found is not None:
+        return found
+    text = AXIS_DEFAULTS[str(axis_group(role))]  # explicit_axis raised for a role without a group
     return "XYZ".index(text[-1]), -1.0 if text.startswith("-") else 1.0
 
 
@@ -315,6 +330,10 @@ class Detection:
         """``(axis index, sign)`` of a role from the map's ``axes`` (the defaults for the heuristic)."""
         return role_axis(self.rigmap.axes if self.rigmap is not None else {}, role)
 
+    def explicit_axis(self, role: str) -> tuple[int, float] | None:
+        """The axis the map's ``axes`` sets for a role, or None (the heuristic sets none)."""
+        return explicit_axis(self.rigmap.axes if self.rigmap is not None else {}, role)
+
     def amount(self, channel: str) -> float:
         """How far a fully driven channel moves the rig: the map's ``amounts`` (the defaults for the heuristic)."""
         return role_amount(self.rigmap.amounts if self.rigmap is not None else {}, channel)
@@ -326,6 +345,13 @@ class Detection:
         if self.rigmap is not None and role in self.rigmap.controls:
             return self.rigmap.controls[role]
         return self.mapped[role]
+
+    def summary(self) -> dict[str, Any]:
+        """What the detection mapped, as JSON-ready data (the batch summary's ``rig_map``): the map, its score and
+        fit, every resolved role with its bone, the roles that came from name patterns and the ones left out."""
+        return {"name": self.name, "score": round(self.score, 3), "fit": round(self.fit, 3),
+                "mapped": dict(sorted(self.mapped.items())), "by_pattern": sorted(self.by_pattern),
+                "missing": list(self.missing), "missing_required": list(self.missing_required)}
 
     def to_rigmap(self, name: str, description: str = "") -> RigMap:
         """The resolved roles as a new map (to save with ``dumps`` and edit); RigMapError if required roles lack."""

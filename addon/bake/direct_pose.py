@@ -1,35 +1,53 @@
-"""The channels keyed directly (not through IK): trunk, neck, head, clavicles, jaw, fingers, eyelids and brows.
+"""Every keyed channel of a take, computed without evaluating the scene: trunk, neck, head, clavicles, arms, jaw,
+fingers, eyelids and brows.
 
-The angles come from the lifted take; ``sdt_core.lifting.posing`` turns the trunk/head/shoulder tracks into local
-rotations of the rig's own chain; the jaw, finger, lid and brow channels turn about the rig map's ``axes``.
+The angles come from the lifted take (already in armature space, ``sdt_core.lifting.rig_frame``);
+``sdt_core.lifting.posing`` turns the trunk/head/shoulder tracks into local rotations of the rig's own chain and
+``sdt_core.lifting.arm_pose`` solves each arm from its posed shoulder to its wrist target; the jaw, finger, lid and
+brow channels turn about the measured (or the rig map's) axes (``rig_axes``). Quaternions are numpy ``(F, 4)``
+arrays ``(w, x, y, z)``.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import bpy
 import numpy as np
-from mathutils import Quaternion
 
 from ..core_link.core_path import ensure_importable
 from .rig_access import SIDES, BridgeError, bone_name, control_name
+from .rig_axes import role_axis
+from .rig_geometry import ArmChain
 
 ensure_importable()
 
+from rigs.roles import FINGER_JOINTS, FINGERS  # noqa: E402
 from sdt_core.lifting import LiftedTake  # noqa: E402
-from sdt_core.lifting.posing import NECK_SHARE, ORDER, RestBone, pose_upper_body  # noqa: E402
+from sdt_core.lifting.arm_pose import ArmPose, RestArm, pose_arm  # noqa: E402
+from sdt_core.lifting.posing import (  # noqa: E402
+    NECK_SHARE,
+    ORDER,
+    RestBone,
+    UpperBodyPose,
+    pose_upper_body,
+    quat_conj,
+    quat_mul,
+    quat_rotate,
+)
+from sdt_core.lifting.rig_frame import carried  # noqa: E402
 
 if TYPE_CHECKING:
     from rigs.rigmap import Detection
 
 log = logging.getLogger(__name__)
-__all__ = ["NECK_SHARE", "amount", "direct_locations", "direct_rotations", "rest_chain", "x_rotations"]
+__all__ = ["NECK_SHARE", "DirectPose", "amount", "arm_rest", "axis_rotations", "direct_pose", "rest_chain",
+           "solve_arm"]
 
-FINGERS = ("thumb", "index", "middle", "ring", "pinky")
-JOINTS = ("01", "02", "03")
+IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 
 def amount(rigmap: Detection, channel: str) -> float:
@@ -46,37 +64,67 @@ def amount(rigmap: Detection, channel: str) -> float:
     return AMOUNTS[channel][0]
 
 
-def x_rotations(angles: np.ndarray) -> list[Quaternion]:
-    return [Quaternion((1.0, 0.0, 0.0), float(a)) for a in angles]
+def axis_rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """``(F, 4)`` rotations by ``angles (F,)`` about the unit ``axis (3,)``."""
+    half = 0.5 * np.asarray(angles, np.float64)
+    return np.concatenate([np.cos(half)[:, None], np.sin(half)[:, None] * np.asarray(axis, np.float64)], axis=1)
 
-def _axis(rigmap: Detection, role: str) -> tuple[int, float]:
-    """The map's local axis (index, sign) for a role (rig-map ``axes``; local X without a map that sets one)."""
-    if hasattr(rigmap, "axis"):
-        return rigmap.axis(role)
-    return (1, 1.0) if role.startswith("brow") else (0, 1.0)
 
-def _role_rotations(rigmap: Detection, role: str, angles: np.ndarray) -> list[Quaternion]:
-    """Rotations by ``angles`` about the role's local axis from the rig map (default +X)."""
-    index, sign = _axis(rigmap, role)
-    axis = [0.0, 0.0, 0.0]
-    axis[index] = sign
-    return [Quaternion(axis, float(a)) for a in angles]
+def _quat(matrix: Any) -> np.ndarray:  # a mathutils Matrix or Quaternion source
+    return np.array(matrix.to_quaternion(), np.float64)
 
-def _quats(values: np.ndarray) -> list[Quaternion]:
-    return [Quaternion(tuple(q)) for q in np.asarray(values, float)]
 
-def rest_chain(obj: bpy.types.Object, rigmap: Detection) -> dict[str, RestBone]:
+def _between(obj: bpy.types.Object, control: str, parent: str | None, head: np.ndarray,
+             parent_head: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """``(turn, offset)`` that the posed bones between ``control`` and its chain parent's control add (posing's
+    ``RestBone.between`` / ``offset``), or ``(None, None)`` when they are all at rest.
+
+    Each such bone ``k`` turns its children by ``R_k · Q_k · R_k⁻¹`` (``Q_k`` its pose rotation, ``R_k`` its rest
+    rotation) and moves them by its pose location ``t_k`` in its rest frame; folded down from the chain parent.
+    """
+    chain, bone = [], obj.pose.bones[control].parent
+    while bone is not None and bone.name != parent:
+        chain.append(bone)
+        bone = bone.parent
+    chain.reverse()
+    if all(_at_rest(b) for b in chain):
+        return None, None
+    turn = IDENTITY
+    offset = np.zeros(3)
+    previous = parent_head if parent_head is not None else np.zeros(3)
+    for b in chain:
+        rest = _quat(b.bone.matrix_local)
+        h = np.array(b.bone.head_local, float)
+        t = np.array(b.matrix_basis.translation, float)
+        offset = offset + quat_rotate(turn, h - previous) + quat_rotate(quat_mul(turn, rest), t)
+        static = quat_mul(quat_mul(rest, _quat(b.matrix_basis)), quat_conj(rest))
+        turn = quat_mul(turn, static)
+        previous = h
+    offset = offset + quat_rotate(turn, head - previous)
+    return turn, offset
+
+
+def _at_rest(pbone: bpy.types.PoseBone) -> bool:
+    m = np.array(pbone.matrix_basis, float)
+    return bool(np.abs(m - np.eye(4)).max() < 1e-7)
+
+
+def rest_chain(obj: bpy.types.Object, rigmap: Detection,
+               chains: dict[str, ArmChain] | None = None) -> dict[str, RestBone]:
     """The upper-body chain roles the rig has (posing.ORDER): rest heads, rest rotations and chain parents.
 
-    Heads come from the mapped bones (the skeleton's geometry); rotations and parents from the controls that get
-    keyed (the same bones, except on generated Rigify), since a local rotation refers to the keyed bone's own rest
-    frame and parent. A role's chain parent is the nearest control above it among these roles; bones in between
-    are not driven and stay at rest. The upper arms are included for their heads only (the IK poses them).
+    Heads come from the mapped bones (the skeleton's geometry; an arm's shoulder joint from its chain); rotations
+    and parents from the controls that get keyed (the same bones, except on generated Rigify), since a local
+    rotation refers to the keyed bone's own rest frame and parent. A role's chain parent is the nearest control
+    above it among these roles; bones in between are not driven and keep their pose (at rest, unless a previous
+    action left one: then ``between`` / ``offset`` carry it).
     """
     bones = obj.data.bones
     present = {}
     for role in ORDER:
         name, control = bone_name(rigmap, role), control_name(rigmap, role)
+        if chains and role.startswith("upper_arm."):
+            name, control = chains[role[-1]].upper, chains[role[-1]].upper_control
         if name and name in bones and control and control in bones:
             present[role] = (name, control)
     by_control = {control: role for role, (_, control) in present.items()}
@@ -89,58 +137,116 @@ def rest_chain(obj: bpy.types.Object, rigmap: Detection) -> dict[str, RestBone]:
         if parent_role is not None and ORDER.index(parent_role) >= ORDER.index(role):
             raise BridgeError(f"bone {control!r} ({role}) hangs below {parent.name!r} ({parent_role}); the "
                               f"upper-body chain must run {' -> '.join(ORDER[:4])} with the clavicles under the trunk")
-        rest[role] = RestBone(np.array(bones[name].head_local, float),
-                              np.array(bones[control].matrix_local.to_quaternion(), float), parent_role)
+        head = np.array(bones[name].head_local, float)
+        parent_head = np.array(bones[present[parent_role][0]].head_local, float) if parent_role else None
+        between, offset = _between(obj, control, parent.name if parent is not None else None, head, parent_head)
+        rest[role] = RestBone(head, _quat(bones[control].matrix_local), parent_role, between, offset)
     return rest
 
-def direct_rotations(obj: bpy.types.Object, rigmap: Detection, lifted: LiftedTake) -> dict[str, list[Quaternion]]:
-    """Pose-bone name -> per-frame local rotation: trunk, neck, head, clavicles, jaw and finger joints.
 
-    The trunk leans by the lifted torso turn, the head ends at the lifted head turn (the neck carrying NECK_SHARE
-    of it) whatever the trunk does, and the clavicles swing so that the upper arms' heads follow the lifted
-    shoulders (``sdt_core.lifting.posing``). The arm IK then reaches the wrist targets from there.
+def arm_rest(obj: bpy.types.Object, chain: ArmChain, forward: np.ndarray) -> RestArm:
+    """The arm's rest pose for ``arm_pose``: joint heads from the chain, rotations of the keyed controls."""
+    bones = obj.data.bones
+    return RestArm(shoulder=np.array(bones[chain.upper].head_local, float),
+                   elbow=np.array(bones[chain.elbow].head_local, float),
+                   wrist=np.array(bones[chain.hand].head_local, float),
+                   upper_rotation=_quat(bones[chain.upper_control].matrix_local),
+                   fore_rotation=_quat(bones[chain.fore_control].matrix_local), forward=forward)
+
+
+def solve_arm(rest: RestArm, lifted: LiftedTake, side: int, shoulder: np.ndarray,
+              parent_turn: np.ndarray) -> ArmPose:
+    """The arm's rotations for the take from where its shoulder is (``(F, 3)``) under its parent's turn."""
+    return pose_arm(rest, shoulder, parent_turn, np.asarray(lifted.wrist, float)[:, side],
+                    np.asarray(lifted.elbow_pole, float)[:, side])
+
+
+@dataclass
+class DirectPose:
+    """What the bake keys without evaluating the scene.
+
+    Attributes:
+        rotations: pose-bone name -> ``(F, 4)`` local rotations.
+        locations: pose-bone name -> ``(F, 3)`` local locations (the brows' slides).
+        upper_body: the trunk/head/clavicle solution (world turns and posed heads by role), or None.
+        arms: side -> the arm's solution, when the arms could be solved by forward kinematics.
+        lifted: the take as posed: in armature space, carried along by the pose of the bones above the trunk.
     """
-    out: dict[str, list[Quaternion]] = {}
-    rest = rest_chain(obj, rigmap)
-    if "head" in rest:
-        pose = pose_upper_body(rest, np.asarray(lifted.head_quaternion, float), lifted.torso_quaternion,
-                               np.asarray(lifted.shoulder, float))
-        for role, local in pose.local.items():
-            control = control_name(rigmap, role)
-            if control is not None:  # always: rest_chain keeps only the roles that have a control
-                out[control] = _quats(local)
-        log.debug("upper-arm heads off the lifted shoulders: max %.4f", float(pose.shoulder_residual.max()))
+
+    rotations: dict[str, np.ndarray]
+    locations: dict[str, np.ndarray]
+    upper_body: UpperBodyPose | None
+    arms: dict[str, ArmPose]
+    lifted: LiftedTake | None = None
+
+
+def _face_and_fingers(obj: bpy.types.Object, rigmap: Detection, lifted: LiftedTake,
+                      axes: dict[str, np.ndarray]) -> DirectPose:
+    rotations: dict[str, np.ndarray] = {}
+    locations: dict[str, np.ndarray] = {}
     jaw = control_name(rigmap, "jaw")
     if jaw and jaw in obj.pose.bones:
-        out[jaw] = _role_rotations(rigmap, "jaw", amount(rigmap, "jaw") * np.asarray(lifted.jaw, float))
+        rotations[jaw] = axis_rotations(role_axis(rigmap, "jaw", axes),
+                                        amount(rigmap, "jaw") * np.asarray(lifted.jaw, float))
     curls = np.asarray(lifted.finger_curl, float)
     for s, side in enumerate(SIDES):
         for f, finger in enumerate(FINGERS):
-            for j, joint in enumerate(JOINTS):
+            for j, joint in enumerate(FINGER_JOINTS):
                 role = f"{finger}.{joint}.{side}"
                 name = control_name(rigmap, role)
                 if name and name in obj.pose.bones:
-                    out[name] = _role_rotations(rigmap, role, curls[:, s, f, j])
-    if lifted.eyelids is not None:
-        for s, side in enumerate(SIDES):
+                    rotations[name] = axis_rotations(role_axis(rigmap, role, axes), curls[:, s, f, j])
+        if lifted.eyelids is not None:
             name = control_name(rigmap, f"eyelid_upper.{side}")
             if name and name in obj.pose.bones:
-                out[name] = _role_rotations(rigmap, f"eyelid_upper.{side}",
-                                            math.radians(amount(rigmap, "eyelid"))
-                                            * np.asarray(lifted.eyelids, float)[:, s])
-    return out
+                angle = math.radians(amount(rigmap, "eyelid")) * np.asarray(lifted.eyelids, float)[:, s]
+                rotations[name] = axis_rotations(role_axis(rigmap, f"eyelid_upper.{side}", axes), angle)
+        if lifted.brows is not None:
+            name = control_name(rigmap, f"brow.{side}")
+            if name and name in obj.pose.bones:
+                lift = amount(rigmap, "brow") * lifted.rig.shoulder_width
+                axis = role_axis(rigmap, f"brow.{side}", axes)
+                locations[name] = lift * np.asarray(lifted.brows, float)[:, s, None] * axis[None]
+    return DirectPose(rotations, locations, None, {})
 
-def direct_locations(obj: bpy.types.Object, rigmap: Detection, lifted: LiftedTake) -> dict[str, np.ndarray]:
-    """Pose-bone name -> ``(F, 3)`` local location: the brows slide along their local axis (Y) as they raise."""
-    out: dict[str, np.ndarray] = {}
-    if lifted.brows is None:
+
+def direct_pose(obj: bpy.types.Object, rigmap: Detection, lifted: LiftedTake, chains: dict[str, ArmChain],
+                axes: dict[str, np.ndarray], forward: np.ndarray, fk_arms: bool) -> DirectPose:
+    """Every channel keyed directly; the arms too when ``fk_arms`` (their parents follow from the keys alone).
+
+    The trunk leans by the lifted torso turn, the head ends at the lifted head turn (the neck carrying NECK_SHARE
+    of it) whatever the trunk does, the clavicles swing so that the upper arms' heads follow the lifted shoulders
+    (``sdt_core.lifting.posing``), and each arm reaches its wrist target from where its shoulder then is.
+    """
+    out = _face_and_fingers(obj, rigmap, lifted, axes)
+    n = lifted.num_frames
+    rest = rest_chain(obj, rigmap, chains)
+    root = next((rest[role] for role in ORDER if role in rest and rest[role].parent is None), None)
+    if root is not None and root.between is not None and root.offset is not None:
+        lifted = carried(lifted, root.between, root.head, root.offset)  # the bones above the trunk hold a pose
+    out.lifted = lifted
+    if "head" in rest:
+        body = pose_upper_body(rest, np.asarray(lifted.head_quaternion, float), lifted.torso_quaternion,
+                               np.asarray(lifted.shoulder, float))
+        for role, local in body.local.items():
+            control = control_name(rigmap, role)
+            if control is not None:  # always: rest_chain keeps only the roles that have a control
+                out.rotations[control] = local
+        out.upper_body = body
+        log.debug("upper-arm heads off the lifted shoulders: max %.4f", float(body.shoulder_residual.max()))
+    if not fk_arms:
         return out
-    lift = amount(rigmap, "brow") * lifted.rig.shoulder_width
     for s, side in enumerate(SIDES):
-        name = control_name(rigmap, f"brow.{side}")
-        if name and name in obj.pose.bones:
-            index, sign = _axis(rigmap, f"brow.{side}")
-            loc = np.zeros((lifted.num_frames, 3))
-            loc[:, index] = sign * lift * np.asarray(lifted.brows, float)[:, s]
-            out[name] = loc
+        role = f"upper_arm.{side}"
+        pose = out.upper_body
+        if pose is not None and role in pose.heads:
+            shoulder = pose.heads[role]
+        else:
+            shoulder = np.tile(np.array(obj.data.bones[chains[side].upper].head_local, float), (n, 1))
+        turns = pose.parent_turns if pose is not None else {}
+        turn = turns[role] if role in turns else np.tile(IDENTITY, (n, 1))
+        arm = solve_arm(arm_rest(obj, chains[side], forward), lifted, s, shoulder, turn)
+        out.rotations[chains[side].upper_control] = arm.upper_local
+        out.rotations[chains[side].fore_control] = arm.fore_local
+        out.arms[side] = arm
     return out

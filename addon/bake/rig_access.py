@@ -37,3 +37,18 @@ def require(obj: bpy.types.Object, rigmap: Detection, roles: Iterable[str]) -> d
     if missing:
         raise BridgeError(f"armature {obj.name!r} lacks the bone(s) for: {', '.join(missing)}")
     return bones
+
+def armature_of(obj: bpy.types.Object | None) -> bpy.types.Object | None:
+    """The armature an object stands for: itself, the armature its Armature modifier deforms it with (a selected
+    character mesh), or the armature it is parented to; None when there is none."""
+    if obj is None or obj.type == "ARMATURE":
+        return obj
+    for modifier in getattr(obj, "modifiers", ()):
+        if modifier.type == "ARMATURE" and modifier.object is not None and modifier.object.type == "ARMATURE":
+            return modifier.object
+    parent = obj.parent
+    while parent is not None:
+        if parent.type == "ARMATURE":
+            return parent
+        parent = parent.parent
+    return None

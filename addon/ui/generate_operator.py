@@ -6,16 +6,18 @@ background mode (``bpy.app.background``) it runs synchronously so scripts and te
 
 from __future__ import annotations
 
+import json
 import logging
 import shutil
 import tempfile
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import bpy
 
 from .. import blender_compat
 from ..bake import bridge
+from ..bake.rig_access import armature_of
 from ..core_link import launch
 from ..core_link.core_path import ensure_importable
 from ..core_link.errors import RunnerError
@@ -27,6 +29,7 @@ from .preferences import get_preferences
 from .properties import GenerateSettings, get_scene_settings, template_choice
 
 if TYPE_CHECKING:
+    from rigs.rigmap import Detection
     from sdt_core.inference.template_choice import TemplateChoice
     from sdt_core.worker.protocol import GenerateRequest
 
@@ -54,10 +57,12 @@ def _target_armature(context: bpy.types.Context, name: str) -> bpy.types.Object:
     else:
         obj = settings.armature or context.view_layer.objects.active
     if obj is None:
-        raise SettingsError("no armature: select one, or pick it in the SDT panel")
-    if obj.type != "ARMATURE":
-        raise SettingsError(f"{obj.name!r} is a {obj.type.lower()}, not an armature: select the character's armature")
-    return obj
+        raise SettingsError("no armature: select one (or the character's mesh), or pick it in the SDT panel")
+    armature = armature_of(obj)
+    if armature is None:
+        raise SettingsError(f"{obj.name!r} is a {obj.type.lower()} with no armature (no Armature modifier, no "
+                            "armature parent): select the character's armature or its mesh")
+    return armature
 
 
 def _audio(context: bpy.types.Context) -> tuple[str, str, int]:
@@ -134,7 +139,8 @@ def collect_settings(context: bpy.types.Context, armature_name: str = "",
     gen = GenerateSettings(audio=audio, add_sound=not strip_name, armature=obj.name, model=_model(context),
                            template=choice, seed=seed,
                            strength=settings.strength, smoothing=settings.smoothing,
-                           start_frame=start_frame, fps=render.fps / render.fps_base,
+                           arm_mode=settings.arm_mode.lower(), start_frame=start_frame,
+                           fps=render.fps / render.fps_base,
                            action_name=settings.action_name,
                            python=prefs.core_python if prefs else "", sound_strip=strip_name,
                            blend_type=settings.layer_blend, fit_frame_range=settings.fit_frame_range,
@@ -177,8 +183,9 @@ def finish(context: bpy.types.Context, settings: GenerateSettings, rigmap,
     had_fake_user = previous.use_fake_user if previous is not None else False
     template_info = load_take(take_path).template_info
     name = settings.action_name or take_action_name(settings.audio, settings.template, template_info)
-    action = bridge.apply_lifted(obj, rigmap, lifted, start_frame=settings.start_frame, action_name=name)
+    action, report = bridge.bake_lifted(obj, rigmap, lifted, start_frame=settings.start_frame, action_name=name)
     try:
+        action["sdt_bake"] = json.dumps(bake_record(rigmap, report))  # the batch summary reads it
         placed = take_result.place_take(context.scene, obj, action, previous, had_fake_user, settings,
                                         lifted.num_frames, template_info)
     except Exception:
@@ -192,12 +199,19 @@ def finish(context: bpy.types.Context, settings: GenerateSettings, rigmap,
     return action, placed
 
 
+def bake_record(rigmap: Detection, report: bridge.BakeReport) -> dict[str, Any]:
+    """What the bake used and how well the rig followed: kept on the action as ``action["sdt_bake"]`` (JSON)."""
+    return {"rig_map": rigmap.name, "mapped": len(rigmap.mapped),
+            "by_pattern": sorted(getattr(rigmap, "by_pattern", ())), "missing": list(rigmap.missing),
+            **report.summary()}
+
+
 def _request(settings: GenerateSettings, rig: dict, work_dir: Path) -> GenerateRequest:
     from sdt_core.worker.protocol import GenerateRequest
 
     return GenerateRequest(audio=settings.audio, output=str(work_dir / "take.npz"), model=settings.model,
                            template=settings.template, seed=settings.seed, rig=rig, fps=settings.fps,
-                           smoothing=settings.smoothing, strength=settings.strength)
+                           smoothing=settings.smoothing, strength=settings.strength, arm_mode=settings.arm_mode)
 
 
 def _copy_atomic(source: Path, target: Path) -> Path:
@@ -320,7 +334,8 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
             _keep_for_preview(context, action.name, self._settings.audio, saved or job.result)
-            for warning in placed.warnings:
+            bake = json.loads(action["sdt_bake"]) if "sdt_bake" in action else {}
+            for warning in [*bake.get("warnings", ()), *placed.warnings]:
                 self.report({"WARNING"}, warning)
             path = _PATH_NAMES.get(job.mode, job.mode)
             synced = "; playback set to Sync to Audio with scrubbing" if placed.synced else ""

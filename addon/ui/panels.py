@@ -8,6 +8,7 @@ import bpy
 
 from .. import blender_compat
 from ..bake import bridge
+from ..bake.rig_access import armature_of
 from . import run_status, styles, take_list, take_sound
 from .properties import get_scene_settings
 
@@ -73,6 +74,7 @@ class SDT_PT_generate(bpy.types.Panel):
         col = layout.column()
         col.prop(settings, "strength", text="Strength")
         col.prop(settings, "smoothing", slider=True)
+        col.prop(settings, "arm_mode")
         if settings.audio_source == "FILE":
             col.prop(settings, "start_frame")
         else:
@@ -150,9 +152,9 @@ class SDT_PT_rig(bpy.types.Panel):
             layout.prop(settings, "rigmap_builtin")
         elif settings.rigmap_mode == "FILE":
             layout.prop(settings, "rigmap_file")
-        obj = settings.armature or context.view_layer.objects.active
-        if obj is None or obj.type != "ARMATURE":
-            layout.label(text="Select an armature", icon="ERROR")
+        obj = armature_of(settings.armature or context.view_layer.objects.active)
+        if obj is None:
+            layout.label(text="Select an armature (or its mesh)", icon="ERROR")
             return
         detection = _detection(obj, settings)
         if isinstance(detection, str):

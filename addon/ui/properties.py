@@ -91,6 +91,15 @@ class SDT_SceneSettings(bpy.types.PropertyGroup):
     smoothing: bpy.props.FloatProperty(
         name="Smoothing", default=0.5, min=0.0, max=1.0, subtype="FACTOR",
         description="Zero-phase smoothing of the keypoints: more is calmer but loses quick accents")
+    arm_mode: bpy.props.EnumProperty(
+        name="Arms", description="How the speaker's 2-D arms are fitted to the rig's arm lengths",
+        items=[("AUTO", "Auto", "Proportional when the rig's arm proportions differ from the speaker's (nearly "
+                                "every rig), else the take's hand positions"),
+               ("PROPORTIONAL", "Proportional", "Keep the speaker's arm angles: hanging arms hang, forearms that "
+                                                "point at the camera point forward, on any rig"),
+               ("POSITIONS", "Positions", "Keep the take's hand positions on the image plane; a rig with longer "
+                                          "arms than the speaker's holds them forward")],
+        default="AUTO")
     start_frame: bpy.props.IntProperty(
         name="Start frame", default=1, min=-1048574, max=1048574,
         description="Frame where the speech and the gestures start (a sound strip source starts at the strip)")
@@ -167,6 +176,7 @@ class GenerateSettings:
     seed: int | None
     strength: float
     smoothing: float
+    arm_mode: str  # "auto", "proportional" or "positions" (the lifting's arm mode)
     start_frame: int
     fps: float
     action_name: str

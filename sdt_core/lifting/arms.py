@@ -22,10 +22,20 @@ vectors:
   2-D projection (X, Z) of every arm target equals the scaled keypoint plus that side's anchor: the silhouette of
   the take, hands where the take has them. A rig whose arms are long for its shoulder width (relative to the
   speaker) gets arms tilted toward the camera in every frame; short arms get clamped frames.
-* ``"proportional"``: each segment vector is rescaled by ``rig length / speaker length``, the speaker's length
-  being the take's :data:`SPEAKER_LENGTH_PERCENTILE` th percentile of that segment's scaled 2-D length (the segment
-  is assumed to lie near the image plane in at least a few percent of the frames, as hanging upper arms do). This
-  keeps the speaker's foreshortening *ratios* (segment angles) instead of the hand positions.
+* ``"proportional"``: each segment vector is rescaled by ``rig length / speaker length`` (:func:`speaker_arms`).
+  This keeps the speaker's foreshortening *ratios* (segment angles) instead of the hand positions, so the pose
+  reads the same on any rig: upper arms that hang in the take hang on the rig, forearms that point at the camera
+  point forward.
+* ``"auto"`` (the default): ``"proportional"`` wherever the rig's segment lengths differ from the speaker's by more
+  than :data:`PROPORTION_TOLERANCE` (relative to the shoulder width), else ``"positions"``.
+
+The speaker's 3-D segment lengths are estimated from the take (:func:`speaker_arms`): the upper arm's from the
+:data:`SPEAKER_LENGTH_PERCENTILE` th percentile of its scaled 2-D length, taken as an arm hanging
+:data:`UPPER_ARM_PITCH_DEG` forward of the image plane (a standing speaker's upper arms hang slightly forward, and
+the longest 2-D upper arm is such a hanging one); a forearm that gestures in front of the body is seldom seen at
+full length, so its length is at least :data:`FOREARM_TO_UPPER_ARM` times the upper arm's (adult proportions).
+That is what puts hands that the take holds low and in front of the torso 10-30 cm in front of the rig's chest
+(docs/lifting.md §3.2).
 """
 
 from __future__ import annotations
@@ -54,8 +64,12 @@ FLIP_DEPTH: Final = 0.25  # a sign may change only where depth <= this × segmen
 # Pole direction used when the arm is (nearly) straight: behind, outward and down from the elbow.
 POLE_DEFAULT: Final = (0.5, 1.0, -0.5)  # (outward, behind (+Y), Z)
 POLE_BEND_RANGE: Final = (0.03, 0.15)  # elbow offset from the shoulder-wrist line, in upper-arm lengths
-ARM_MODES: Final = ("positions", "proportional")
+ARM_MODES: Final = ("auto", "positions", "proportional")
 SPEAKER_LENGTH_PERCENTILE: Final = 98.0
+# Adult forearm (elbow-wrist) over upper arm (shoulder-elbow joint centres): about 25-26 cm over 30-33 cm.
+FOREARM_TO_UPPER_ARM: Final = 0.82
+UPPER_ARM_PITCH_DEG: Final = 10.0  # the longest 2-D upper arm: one hanging this far forward of the image plane
+PROPORTION_TOLERANCE: Final = 0.10  # "auto" keeps the take's positions only for rigs this close to the speaker
 
 # Sign states: (upper arm, forearm), +1 = toward the camera (−Y).
 _S1: Final = np.array([1.0, 1.0, -1.0, -1.0])
@@ -73,6 +87,8 @@ class ArmLift:
         depth: ``(F, 2, 2)`` unsigned out-of-plane depths ``h`` of (upper arm, forearm), rig units.
         clamped: ``(F, 2, 2)`` bool: the 2-D segment was longer than the rig's and was shortened.
         anchor: ``(2, 2)`` per-side (X, Z) shift applied to the scaled keypoints.
+        mode: the arm mode used (``"positions"`` or ``"proportional"``; ``"auto"`` resolved).
+        speaker: the speaker's estimated segment lengths.
     """
 
     shoulder: np.ndarray
@@ -83,6 +99,8 @@ class ArmLift:
     depth: np.ndarray
     clamped: np.ndarray
     anchor: np.ndarray
+    mode: str = "positions"
+    speaker: SpeakerArms | None = None
 
 
 def segment_depth(v: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -154,26 +172,62 @@ def pole_targets(shoulder: np.ndarray, elbow: np.ndarray, wrist: np.ndarray, upp
     return elbow + upper * d
 
 
-def _to_rig_proportion(seg: np.ndarray, length: float) -> np.ndarray:
-    """Segment vectors ``(F, 2)`` rescaled so the speaker's length (98th percentile of ``|seg|``) is ``length``."""
-    speaker = float(np.percentile(np.linalg.norm(seg, axis=-1), SPEAKER_LENGTH_PERCENTILE))
-    return seg * (length / max(speaker, 1e-12 * length))
+@dataclass(frozen=True)
+class SpeakerArms:
+    """The speaker's estimated 3-D segment lengths per side, in the units of the plane (rig units).
+
+    Attributes:
+        upper, fore: ``(2,)`` upper-arm and forearm lengths (right, left).
+    """
+
+    upper: np.ndarray
+    fore: np.ndarray
 
 
-def lift_arms(plane: np.ndarray, rig: RigMeasurements, *, mode: str = "positions") -> ArmLift:
+def speaker_arms(plane: np.ndarray) -> SpeakerArms:
+    """The speaker's segment lengths from a take on the rig plane ``(F, 121, 2)`` (module docstring)."""
+    upper, fore = np.zeros(2), np.zeros(2)
+    for side, (si, ei, wi) in enumerate(ARM_POINTS):
+        seen = np.percentile(np.linalg.norm(plane[:, ei] - plane[:, si], axis=-1), SPEAKER_LENGTH_PERCENTILE)
+        upper[side] = seen / np.cos(np.radians(UPPER_ARM_PITCH_DEG))
+        seen = np.percentile(np.linalg.norm(plane[:, wi] - plane[:, ei], axis=-1), SPEAKER_LENGTH_PERCENTILE)
+        fore[side] = max(seen, FOREARM_TO_UPPER_ARM * upper[side])
+    return SpeakerArms(upper, fore)
+
+
+def choose_mode(mode: str, speaker: SpeakerArms, rig: RigMeasurements) -> str:
+    """``"positions"`` or ``"proportional"``: ``mode`` itself, or for ``"auto"`` what the proportions call for."""
+    if mode not in ARM_MODES:
+        raise KeypointError(f"arm mode must be one of {ARM_MODES}, got {mode!r}")
+    if mode != "auto":
+        return mode
+    rig_lengths = np.concatenate([rig.upper_arms, rig.forearms])
+    ratio = rig_lengths / np.maximum(np.concatenate([speaker.upper, speaker.fore]), 1e-12 * rig.shoulder_width)
+    return "proportional" if np.max(np.abs(ratio - 1.0)) > PROPORTION_TOLERANCE else "positions"
+
+
+def _scaled(seg: np.ndarray, rig_length: float, speaker_length: float) -> np.ndarray:
+    """Segment vectors ``(F, 2)`` rescaled so the speaker's length becomes the rig's."""
+    return seg * (rig_length / max(speaker_length, 1e-12 * rig_length))
+
+
+def lift_arms(plane: np.ndarray, rig: RigMeasurements, *, mode: str = "auto",
+              speaker: SpeakerArms | None = None) -> ArmLift:
     """Lift both arms.
 
     Args:
         plane: ``(F, 121, 2)`` keypoints mapped onto the rig's X-Z plane (:meth:`.scale.PlaneMap.to_plane`).
         rig: the rig's measurements.
-        mode: ``"positions"`` or ``"proportional"`` (module docstring).
+        mode: ``"auto"``, ``"positions"`` or ``"proportional"`` (module docstring).
+        speaker: the speaker's segment lengths; default :func:`speaker_arms` of ``plane`` (pass the unscaled
+            take's, so that ``strength`` does not change them).
 
     Returns:
-        An :class:`ArmLift`.
+        An :class:`ArmLift`; ``mode`` holds the mode used.
     """
-    if mode not in ARM_MODES:
-        raise KeypointError(f"arm mode must be one of {ARM_MODES}, got {mode!r}")
     plane = np.asarray(plane, np.float64)
+    speaker = speaker_arms(plane) if speaker is None else speaker
+    mode = choose_mode(mode, speaker, rig)
     n = plane.shape[0]
     out = {k: np.zeros((n, 2, 3)) for k in ("shoulder", "elbow", "wrist", "pole")}
     sign = np.zeros((n, 2, 2), np.int8)
@@ -188,8 +242,8 @@ def lift_arms(plane: np.ndarray, rig: RigMeasurements, *, mode: str = "positions
         e2d = plane[:, ei] + anchor[side]
         w2d = plane[:, wi] + anchor[side]
         if mode == "proportional":
-            v1, h1, c1 = segment_depth(_to_rig_proportion(e2d - s2d, l1), l1)
-            v2, h2, c2 = segment_depth(_to_rig_proportion(w2d - e2d, l2), l2)
+            v1, h1, c1 = segment_depth(_scaled(e2d - s2d, l1, speaker.upper[side]), l1)
+            v2, h2, c2 = segment_depth(_scaled(w2d - e2d, l2, speaker.fore[side]), l2)
         else:
             v1, h1, c1 = segment_depth(e2d - s2d, l1)
             v2, h2, c2 = segment_depth(w2d - (s2d + v1), l2)  # forearm from the (possibly shortened) elbow
@@ -202,8 +256,10 @@ def lift_arms(plane: np.ndarray, rig: RigMeasurements, *, mode: str = "positions
         sign[:, side] = signs.astype(np.int8)
         depth[:, side, 0], depth[:, side, 1] = h1, h2
         clamped[:, side, 0], clamped[:, side, 1] = c1, c2
-    return ArmLift(out["shoulder"], out["elbow"], out["wrist"], out["pole"], sign, depth, clamped, anchor)
+    return ArmLift(out["shoulder"], out["elbow"], out["wrist"], out["pole"], sign, depth, clamped, anchor, mode,
+                   speaker)
 
 
-__all__ = ["ARM_MODES", "ARM_POINTS", "FLIP_DEPTH", "MAX_FLEXION_DEG", "SIDES", "ArmLift", "choose_signs", "lift_arms",
-           "pole_targets", "segment_depth"]
+__all__ = ["ARM_MODES", "ARM_POINTS", "FLIP_DEPTH", "FOREARM_TO_UPPER_ARM", "MAX_FLEXION_DEG", "PROPORTION_TOLERANCE",
+           "SIDES", "UPPER_ARM_PITCH_DEG", "ArmLift", "SpeakerArms", "choose_mode", "choose_signs", "lift_arms",
+           "pole_targets", "segment_depth", "speaker_arms"]

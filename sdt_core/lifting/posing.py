@@ -20,7 +20,7 @@ Quaternions are ``(w, x, y, z)`` like :mod:`.rotations`. Pure numpy: the add-on 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Final
 
 import numpy as np
@@ -36,11 +36,20 @@ IDENTITY: Final = np.array([1.0, 0.0, 0.0, 0.0])
 
 @dataclass(frozen=True)
 class RestBone:
-    """A role's rest bone: its head (armature space), its rest rotation ``(w, x, y, z)``, its chain parent role."""
+    """A role's rest bone: its head (armature space), its rest rotation ``(w, x, y, z)``, its chain parent role.
+
+    Bones between a role and its chain parent (or above a root role) are not driven; where they hold a pose of
+    their own (an imported rig's previous action leaves one), ``between`` is the turn they add and ``offset`` the
+    parent-to-head vector, both in the chain parent's turned frame: the bone's parent turns by ``W_a · between``
+    and its head lands at ``p_a + W_a · offset`` (for a root: turn ``between``, head ``offset``). None: those
+    bones are at rest (no turn, the rest offset ``h_b − h_a``).
+    """
 
     head: np.ndarray
     rotation: np.ndarray
     parent: str | None = None
+    between: np.ndarray | None = None
+    offset: np.ndarray | None = None
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -88,12 +97,15 @@ class UpperBodyPose:
         world: role -> ``(F, 4)`` world turns (every role of the chain, driven or inherited).
         heads: role -> ``(F, 3)`` posed head positions.
         shoulder_residual: ``(F, 2)`` distance from the upper arm's posed head to the lifted shoulder (R, L).
+        parent_turns: role -> ``(F, 4)`` world turn of the role bone's actual parent (its chain parent's turn and
+            what the bones between add).
     """
 
     local: dict[str, np.ndarray]
     world: dict[str, np.ndarray]
     heads: dict[str, np.ndarray]
     shoulder_residual: np.ndarray
+    parent_turns: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def pose_upper_body(rest: dict[str, RestBone], head_q: np.ndarray, torso_q: np.ndarray | None,
@@ -109,6 +121,7 @@ def pose_upper_body(rest: dict[str, RestBone], head_q: np.ndarray, torso_q: np.n
     n = len(head_q)
     torso = None if torso_q is None else np.asarray(torso_q, np.float64)
     world: dict[str, np.ndarray] = {}
+    parents: dict[str, np.ndarray] = {}  # role -> world turn of its bone's actual parent
     heads: dict[str, np.ndarray] = {}
     driven: list[str] = []
     for role in ORDER:
@@ -116,9 +129,11 @@ def pose_upper_body(rest: dict[str, RestBone], head_q: np.ndarray, torso_q: np.n
             continue
         bone = rest[role]
         parent = bone.parent
-        p_world = world[parent] if parent else np.tile(IDENTITY, (n, 1))
-        heads[role] = (heads[parent] + quat_rotate(p_world, bone.head - rest[parent].head) if parent
-                       else np.tile(bone.head, (n, 1)))
+        a_world = world[parent] if parent else np.tile(IDENTITY, (n, 1))
+        offset = bone.offset if bone.offset is not None else bone.head - (rest[parent].head if parent else 0.0)
+        heads[role] = heads[parent] + quat_rotate(a_world, offset) if parent else np.tile(offset, (n, 1))
+        p_world = a_world if bone.between is None else quat_mul(a_world, np.broadcast_to(bone.between, (n, 4)))
+        parents[role] = p_world
         turn = None
         if role in ("spine", "chest") and torso is not None:
             turn = _share(torso, SPINE_SHARE) if role == "spine" and "chest" in rest else torso
@@ -128,7 +143,8 @@ def pose_upper_body(rest: dict[str, RestBone], head_q: np.ndarray, torso_q: np.n
             turn = _share(np.asarray(head_q, np.float64), NECK_SHARE)
         elif role.startswith("shoulder.") and shoulders is not None and f"upper_arm.{role[-1]}" in rest:
             side = 0 if role.endswith("R") else 1
-            v_rest = rest[f"upper_arm.{role[-1]}"].head - bone.head
+            arm = rest[f"upper_arm.{role[-1]}"]
+            v_rest = arm.offset if arm.offset is not None and arm.parent == role else arm.head - bone.head
             aim = swing(quat_rotate(p_world, v_rest), shoulders[:, side] - heads[role],
                         np.deg2rad(CLAVICLE_LIMIT_DEG))
             turn = quat_mul(aim, p_world)
@@ -137,8 +153,7 @@ def pose_upper_body(rest: dict[str, RestBone], head_q: np.ndarray, torso_q: np.n
             driven.append(role)
     local = {}
     for role in driven:
-        parent = rest[role].parent
-        rel = world[role] if parent is None else quat_mul(quat_conj(world[parent]), world[role])
+        rel = quat_mul(quat_conj(parents[role]), world[role])
         r = rest[role].rotation
         local[role] = quat_mul(quat_mul(quat_conj(r), rel), r)
     residual = np.zeros((n, 2))
@@ -146,7 +161,7 @@ def pose_upper_body(rest: dict[str, RestBone], head_q: np.ndarray, torso_q: np.n
         for side, tag in enumerate("RL"):
             if f"upper_arm.{tag}" in heads:
                 residual[:, side] = np.linalg.norm(heads[f"upper_arm.{tag}"] - shoulders[:, side], axis=-1)
-    return UpperBodyPose(local, world, heads, residual)
+    return UpperBodyPose(local, world, heads, residual, parents)
 
 
 __all__ = ["CLAVICLE_LIMIT_DEG", "NECK_SHARE", "ORDER", "SPINE_SHARE", "RestBone", "UpperBodyPose",

@@ -95,12 +95,15 @@ def continuous_quaternions(q: np.ndarray) -> np.ndarray:
     """``(F, ..., 4)`` -> the same rotations with signs chosen so that each track's consecutive quaternions (along
     the first axis) have a dot product >= 0.
 
-    Keyed quaternion F-curves interpolate component-wise; without this a q / −q switch spins the bone.
+    Keyed quaternion F-curves interpolate component-wise; without this a q / −q switch spins the bone. Flipping
+    frame ``t`` by the product of the signs of every consecutive dot product up to ``t`` makes each new dot
+    product the old one's absolute value (vectorised: no loop over frames).
     """
     q = np.array(q, np.float64, copy=True)
-    for t in range(1, len(q)):
-        flip = np.sum(q[t] * q[t - 1], axis=-1) < 0.0
-        q[t][flip] = -q[t][flip]
+    if len(q) < 2:
+        return q
+    signs = np.where(np.sum(q[1:] * q[:-1], axis=-1) < 0.0, -1.0, 1.0)
+    q[1:] *= np.cumprod(signs, axis=0)[..., None]
     return q
 
 

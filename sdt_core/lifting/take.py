@@ -15,6 +15,7 @@ Rig space: Z up, the character faces −Y, its left is +X; side index 0 = right,
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, Final
@@ -24,7 +25,7 @@ import numpy as np
 from ..errors import KeypointError
 from ..formats.atomic import atomic_write
 from ..keypoints import L_WRIST, LEFT_HAND, R_SHOULDER, RIGHT_HAND
-from .arms import SIDES, ArmLift, lift_arms
+from .arms import SIDES, ArmLift, lift_arms, speaker_arms
 from .face import BROW_RANGE, JAW_MAX_DEG, brow_raise, eye_closure, jaw_angle, lip_gap
 from .hands import curl_limits, fit_hand
 from .head import HEAD_LIMITS_DEG, clamp_head, estimate_head_pose, relative_rotation
@@ -45,6 +46,7 @@ ARRAYS: Final = ("shoulder", "elbow", "wrist", "elbow_pole", "head_rotation", "h
                  "finger_curl", "eyelids", "brows", "arm_depth_sign", "torso_rotation", "torso_quaternion")
 OPTIONAL: Final = ("eyelids", "brows", "torso_rotation", "torso_quaternion")  # None allowed (older files: torso)
 _SIDE_TAG: Final = ("R", "L")
+LIFT_STEPS: Final = 6  # the progress steps of lift_take: input, arms, face, right hand, left hand, torso
 _ARM_POINTS: Final = slice(R_SHOULDER, L_WRIST + 1)  # shoulders, elbows, wrists (121 points 1-6)
 
 
@@ -170,6 +172,18 @@ class LiftedTake:
                 raise KeypointError(f"lifted take {name}: expected shape {shape}, got {np.shape(value)}")
 
 
+class _Steps:
+    """Counts the lift's steps and reports each one (``progress(done, LIFT_STEPS)``)."""
+
+    def __init__(self, progress: Callable[[int, int], None] | None) -> None:
+        self.progress, self.done = progress, 0
+
+    def __call__(self) -> None:
+        self.done += 1
+        if self.progress is not None:
+            self.progress(self.done, LIFT_STEPS)
+
+
 def _scale_about_mean(x: np.ndarray, strength: float) -> np.ndarray:
     if strength == 1.0:
         return x
@@ -202,8 +216,10 @@ def _lift_face(kp: np.ndarray, strength: float, method: str) -> _Face:
     return _Face(head, head_clamped, neutral, jaw, eyelids, brows, pose.method, int((~pose.valid).sum()))
 
 
-def _lift_fingers(kp: np.ndarray, strength: float, shoulder_width_px: float) -> tuple[np.ndarray, list[int]]:
-    """``(curl (F, 2, 5, 3) radians, missing frames per side)``, strength applied and clamped to the limits."""
+def _lift_fingers(kp: np.ndarray, strength: float, shoulder_width_px: float,
+                  step: Callable[[], None] = lambda: None) -> tuple[np.ndarray, list[int]]:
+    """``(curl (F, 2, 5, 3) radians, missing frames per side)``, strength applied and clamped to the limits;
+    ``step`` is called after each hand."""
     limits = curl_limits()
     curl = np.zeros((kp.shape[0], 2, 5, 3))
     missing = []
@@ -211,6 +227,7 @@ def _lift_fingers(kp: np.ndarray, strength: float, shoulder_width_px: float) -> 
         fit = fit_hand(kp[:, list(hand)], left=left, shoulder_width=shoulder_width_px)
         curl[:, side] = np.clip(_scale_about_mean(fit.curl, strength), 0.0, limits)
         missing.append(int((~fit.valid).sum()))
+        step()
     return curl, missing
 
 
@@ -232,8 +249,9 @@ def _clamp_counts(arms: ArmLift, face: _Face, curl: np.ndarray, torso_clamped: n
 
 
 def lift_take(keypoints: np.ndarray, fps: float, rig: RigMeasurements, *, smoothing: float = 0.5,
-              strength: float = 1.0, valid: np.ndarray | None = None, arm_mode: str = "positions",
-              head_method: str = "auto", smoothing_method: str = "gaussian") -> LiftedTake:
+              strength: float = 1.0, valid: np.ndarray | None = None, arm_mode: str = "auto",
+              head_method: str = "auto", smoothing_method: str = "gaussian",
+              progress: Callable[[int, int], None] | None = None) -> LiftedTake:
     """Lift a 2-D take onto a rig.
 
     Args:
@@ -243,10 +261,13 @@ def lift_take(keypoints: np.ndarray, fps: float, rig: RigMeasurements, *, smooth
         smoothing: 0 (off) to 1: zero-phase smoothing of every keypoint track before lifting.
         strength: motion amplitude about the take's mean pose (1 = as generated, 0 = the mean pose held).
         valid: optional ``(F, 121)`` bool or confidences; invalid points are interpolated over time.
-        arm_mode: ``"positions"`` (2-D projection = the scaled take) or ``"proportional"`` (segment angles kept,
-            for rigs whose arm-to-shoulder proportions differ from the speaker's); see :mod:`.arms`.
+        arm_mode: ``"auto"`` (the default: ``"proportional"`` when the rig's arm proportions differ from the
+            speaker's, else ``"positions"``), ``"positions"`` (2-D projection = the scaled take) or
+            ``"proportional"`` (segment angles kept); see :mod:`.arms`.
         head_method: ``"auto"`` / ``"cv2"`` / ``"numpy"`` head solver (see :mod:`.head`).
         smoothing_method: ``"gaussian"`` or ``"savgol"``.
+        progress: called as ``progress(steps done, LIFT_STEPS)`` after each step (input, arms, face, each hand,
+            torso); raising from it stops the lift.
 
     Returns:
         A :class:`LiftedTake` at ``fps``.
@@ -257,22 +278,31 @@ def lift_take(keypoints: np.ndarray, fps: float, rig: RigMeasurements, *, smooth
     strength = check_strength(strength)
     if not isinstance(rig, RigMeasurements):
         raise KeypointError(f"rig must be a RigMeasurements, got {type(rig).__name__}")
+    step = _Steps(progress)
     raw, ok = fill_missing(keypoints, valid)
     plane_map = fit_plane_map(raw, rig)
     kp = smooth_tracks(raw, fps, smoothing, method=smoothing_method)
+    step()
 
     # 2. Arms: strength acts on the 2-D shoulder, elbow and wrist tracks, so the lift still holds the rig's lengths.
     arm_kp = kp.copy()
     arm_kp[:, _ARM_POINTS] = _scale_about_mean(kp[:, _ARM_POINTS], strength)
-    arms = lift_arms(plane_map.to_plane(arm_kp), rig, mode=arm_mode)
+    speaker = speaker_arms(plane_map.to_plane(kp))  # the speaker's body, whatever the strength
+    arms = lift_arms(plane_map.to_plane(arm_kp), rig, mode=arm_mode, speaker=speaker)
+    step()
 
     # 3. Face and fingers: strength scales the outputs, which are then clamped to their ranges.
     face = _lift_face(kp, strength, head_method)
-    curl, hand_missing = _lift_fingers(kp, strength, plane_map.shoulder_width_px)
+    step()
+    curl, hand_missing = _lift_fingers(kp, strength, plane_map.shoulder_width_px, step)
     torso, torso_clamped = clamp_torso(strength * torso_angles(kp, fps))
+    step()
 
     info = {
-        "frames": kp.shape[0], "arm_mode": arm_mode, "smoothing": smoothing, "smoothing_method": smoothing_method,
+        "frames": kp.shape[0], "arm_mode": arms.mode, "arm_mode_requested": arm_mode,
+        "speaker_arms": {"upper": (speaker.upper / rig.shoulder_width).round(4).tolist(),
+                         "fore": (speaker.fore / rig.shoulder_width).round(4).tolist()},
+        "smoothing": smoothing, "smoothing_method": smoothing_method,
         "strength": strength, "scale": plane_map.scale, "shoulder_width_px": plane_map.shoulder_width_px,
         "anchor": {SIDES[s]: arms.anchor[s].tolist() for s in range(2)},
         "head_solver": face.solver, "neutral_head_deg": np.rad2deg(face.neutral).tolist(),
@@ -293,4 +323,4 @@ def lift_take(keypoints: np.ndarray, fps: float, rig: RigMeasurements, *, smooth
     return out
 
 
-__all__ = ["CONVENTION", "LiftedTake", "lift_take"]
+__all__ = ["CONVENTION", "LIFT_STEPS", "LiftedTake", "lift_take"]

@@ -7,6 +7,7 @@ This is the call the worker process makes (``sdt_core.worker``): the add-on send
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -14,12 +15,12 @@ from ..errors import KeypointError
 from ..formats.take_file import Take, load_take
 from .resample import resample
 from .rig import RigMeasurements
-from .take import LiftedTake, lift_take
+from .take import LIFT_STEPS, LiftedTake, lift_take
 
 
 def lift_take_file(take: Take | str | Path, rig: RigMeasurements | dict[str, Any], out: str | Path, *,
                    fps: float | None = None, smoothing: float = 0.5, strength: float = 1.0,
-                   **options: Any) -> Path:
+                   progress: Callable[[int, int], None] | None = None, **options: Any) -> Path:
     """Lift a take onto a rig, resample to ``fps`` (the scene's rate; None keeps the take's) and write an ``.npz``.
 
     Args:
@@ -28,6 +29,8 @@ def lift_take_file(take: Take | str | Path, rig: RigMeasurements | dict[str, Any
         out: where to write (atomically).
         fps: the frame rate of the written tracks.
         smoothing, strength: as in :func:`~.take.lift_take`; ``options`` passes its other keywords.
+        progress: called as ``progress(steps done, steps in all)`` after each step (lifting, resampling,
+            writing); the in-process add-on raises from it to cancel.
 
     Returns:
         ``out`` as a :class:`Path`.
@@ -38,12 +41,22 @@ def lift_take_file(take: Take | str | Path, rig: RigMeasurements | dict[str, Any
         rig = RigMeasurements.from_dict(rig)
     if not isinstance(rig, RigMeasurements):
         raise KeypointError(f"rig must be RigMeasurements or its dict, got {type(rig).__name__}")
-    lifted = lift_take(take.keypoints, take.fps, rig, smoothing=smoothing, strength=strength, **options)
+    total = LIFT_STEPS + 2
+
+    def report(done: int, _total: int) -> None:
+        if progress is not None:
+            progress(done, total)
+
+    lifted = lift_take(take.keypoints, take.fps, rig, smoothing=smoothing, strength=strength, progress=report,
+                       **options)
     if fps is not None and abs(float(fps) - lifted.fps) > 1e-9 * lifted.fps:
         lifted = resample(lifted, lifted.fps, float(fps))
+    report(LIFT_STEPS + 1, total)
     lifted.info["audio_name"] = take.audio_name
     lifted.info["model_id"] = take.model_id
-    return lifted.to_npz(out)
+    written = lifted.to_npz(out)
+    report(total, total)
+    return written
 
 
 def load_lifted(path: str | Path) -> LiftedTake:

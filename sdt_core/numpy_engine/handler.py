@@ -44,10 +44,11 @@ def generate(request: GenerateRequest, progress: ProgressFn) -> Path:
     take = generate_take(model, request.audio, template=request.template, seed=request.seed, model_id=identity,
                          progress=lambda done, total: progress("generating", done, total))
     out = save_take(take, request.output)
-    if request.lifted is not None:
+    if request.rig is not None and request.lifted is not None:
         from ..lifting.take_files import lift_take_file
 
-        progress("lifting", 0, 1)
+        progress("lifting", 0, 1)  # lift_take_file reports its steps as done / total
         lift_take_file(take, request.rig, request.lifted, fps=request.fps or take.fps, smoothing=request.smoothing,
-                       strength=request.strength)
+                       strength=request.strength, arm_mode=request.arm_mode,
+                       progress=lambda done, total: progress("lifting", done, total))
     return out

@@ -35,12 +35,13 @@ def generate(request: GenerateRequest, progress: ProgressFn) -> Path:
 
     made = generate_file(request.audio, request.output, model=request.model, models=models(),
                          template=request.template, seed=request.seed, progress=progress)
-    if request.lifted is not None:
+    if request.rig is not None and request.lifted is not None:
         from ..lifting.take_files import lift_take_file
 
-        progress("lifting", 0, 1)
+        progress("lifting", 0, 1)  # lift_take_file reports its steps as done / total
         lift_take_file(made.take, request.rig, request.lifted, fps=request.fps or made.take.fps,
-                       smoothing=request.smoothing, strength=request.strength)
+                       smoothing=request.smoothing, strength=request.strength, arm_mode=request.arm_mode,
+                       progress=lambda done, total: progress("lifting", done, total))
     return made.path
 
 

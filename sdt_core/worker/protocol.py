@@ -33,6 +33,7 @@ from ..errors import ProtocolError, TemplateError
 from ..inference.template_choice import TemplateChoice
 
 TASK_GENERATE = "generate"
+ARM_MODES = ("auto", "positions", "proportional")  # sdt_core.lifting.arms.ARM_MODES (numpy-free here)
 TASK_WRITE_USD = "write_usd"
 TASK_PREVIEW = "preview"
 PREVIEW_RENDERERS = ("skeleton", "warp")  # sdt_core.render.preview.RENDERERS (render is not imported here)
@@ -127,6 +128,7 @@ class GenerateRequest:
     fps: float = 0.0  # frame rate of the lifted tracks (the scene's); 0: the take's own
     smoothing: float = 0.5  # lifting: zero-phase smoothing, 0..1
     strength: float = 1.0  # lifting: motion amplitude about the mean pose
+    arm_mode: str = "auto"  # lifting: "auto", "positions" or "proportional" (sdt_core.lifting.arms)
 
     def __post_init__(self) -> None:
         _path(self.audio, "audio")
@@ -139,6 +141,8 @@ class GenerateRequest:
             _number(getattr(self, name), name)
         if self.fps < 0:
             raise ProtocolError(f"'fps' must be 0 (the take's own) or positive, got {self.fps}")
+        if self.arm_mode not in ARM_MODES:
+            raise ProtocolError(f"'arm_mode' must be one of {', '.join(ARM_MODES)}, got {self.arm_mode!r}")
 
     @property
     def lifted(self) -> Path | None:

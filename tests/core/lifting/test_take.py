@@ -248,14 +248,14 @@ def test_proportional_arms_also_keep_exact_lengths():
     assert np.abs(np.linalg.norm(out.elbow - out.shoulder, axis=-1) / r.upper_arms - 1.0).max() < 1e-9
     assert np.abs(np.linalg.norm(out.wrist - out.elbow, axis=-1) / r.forearms - 1.0).max() < 1e-9
     assert out.clamped_frames["upper_arm.R"] <= 0.03 * out.num_frames
-    assert lifted("demo", "t_pose").clamped_frames["upper_arm.R"] == out.num_frames  # positions: all
+    assert lifted("demo", "t_pose", arm_mode="positions").clamped_frames["upper_arm.R"] == out.num_frames
 
 
 def test_wrist_projection_matches_the_scaled_keypoints_when_reachable():
     """Where no segment is clamped, the elbow and wrist targets project onto the scaled keypoints plus the anchor."""
     kp = synthetic_keypoints()
     rig = a_pose_rig()
-    out = lifted("synthetic", "a_pose", smoothing=0.0)
+    out = lifted("synthetic", "a_pose", smoothing=0.0, arm_mode="positions")
     xz = fit_plane_map(kp, rig).to_plane(kp)
     anchor = np.array([out.info["anchor"]["right"], out.info["anchor"]["left"]])  # (2, 2)
     assert sum(out.clamped_frames[k] for k in ("upper_arm.R", "forearm.R", "upper_arm.L", "forearm.L")) == 0
@@ -270,7 +270,7 @@ def test_clamped_frames_are_counted_and_lie_in_the_image_plane():
     """A rig with short upper arms clamps exactly the frames whose scaled 2-D upper arm is too long, at zero depth."""
     kp = synthetic_keypoints()
     rig = t_pose_rig()
-    out = lift_take(kp, 15.0, rig, smoothing=0.0)
+    out = lift_take(kp, 15.0, rig, smoothing=0.0, arm_mode="positions")
     xz = fit_plane_map(kp, rig).to_plane(kp)
     too_long = np.linalg.norm(xz[:, 2] - xz[:, 1], axis=-1) > rig.upper_arm_right
     assert out.clamped_frames["upper_arm.R"] == int(too_long.sum()) > 0
@@ -297,7 +297,7 @@ def test_depth_signs_change_only_where_the_segment_reaches_full_length():
     d = base.to_dict()
     d["upper_arm_right"], d["upper_arm_left"] = median_len
     rig = RigMeasurements.from_dict(d)
-    out = lift_take(kp, 15.0, rig)
+    out = lift_take(kp, 15.0, rig, arm_mode="positions")  # the depth from bone lengths, whatever auto would pick
     depth = np.abs(out.elbow[..., 1] - out.shoulder[..., 1])  # (F, 2)
     for side in range(2):
         assert 0 < out.clamped_frames[("upper_arm.R", "upper_arm.L")[side]] < out.num_frames
@@ -336,7 +336,7 @@ def test_straight_arms_get_the_default_pole():
     for s, e, w in ((R_SHOULDER, R_ELBOW, R_WRIST), (L_SHOULDER, L_ELBOW, L_WRIST)):
         kp[:, e] = kp[:, s] + [0.0, 2000.0]
         kp[:, w] = kp[:, e] + [0.0, 2000.0]
-    out = lift_take(kp, 15.0, a_pose_rig())
+    out = lift_take(kp, 15.0, a_pose_rig(), arm_mode="positions")
     assert out.clamped_frames["upper_arm.R"] == out.clamped_frames["forearm.L"] == 3
     d = out.elbow_pole - out.elbow
     assert np.all(d[:, 0, 0] < 0) and np.all(d[:, 1, 0] > 0)  # outward: right side to −X, left side to +X
@@ -466,13 +466,14 @@ def test_bad_input_raises_a_keypoint_error_naming_the_problem(kind):
 def test_missing_points_are_filled_from_their_confidence():
     """The signer's undetected left wrist and hand (OpenPose zeros) are interpolated and reported, not lifted."""
     kp, conf, _fps = openpose_take()
-    out = lifted("openpose", "a_pose")
+    out = lifted("openpose", "a_pose", arm_mode="positions")
     missing = conf[:, L_WRIST] <= 0
     assert 0 < missing.sum() < len(kp) and out.info["missing_points"] == int((conf <= 0).sum())
     assert out.info["missing_hand_frames"] == {"right": 0, "left": 0}  # filled from the frames that saw it
     seen_z, filled_z = out.wrist[~missing, 1, 2], out.wrist[missing, 1, 2]
     assert np.all((filled_z > seen_z.min() - 0.02) & (filled_z < seen_z.max() + 0.02))  # metres: where it was seen
-    raw = lift_take(kp, 24.0, a_pose_rig())  # the zeros taken at face value: the image corner, above the head
+    # the zeros taken at face value: the image corner, above the head
+    raw = lift_take(kp, 24.0, a_pose_rig(), arm_mode="positions")
     assert np.all(raw.wrist[missing, 1, 2] > out.wrist[:, 1, 2].max())
     assert np.all(np.isfinite(out.finger_curl))
 

@@ -29,7 +29,8 @@ def test_a_request_survives_its_json_unchanged(tmp_path):
     """Every field, the template choice included, comes back equal from the file and from a serve line."""
     request = GenerateRequest(audio="a.wav", output="take.npz", model="m.safetensors",
                               template=TemplateChoice("blend", row=2, row_b=5, weight=0.25), seed=7,
-                              rig={"neck": [0.0, 0.0, 1.5]}, fps=24.0, smoothing=0.3, strength=1.5)
+                              rig={"neck": [0.0, 0.0, 1.5]}, fps=24.0, smoothing=0.3, strength=1.5,
+                              arm_mode="proportional")
     assert read_request(write_request(request, tmp_path / "r.json")) == request
     line = json.loads(request_line(request, 4))
     assert line["id"] == 4 and line["template"] == "blend:2:5:0.25"
@@ -76,6 +77,8 @@ def test_request_kinds_and_defaults(tmp_path):
     ({"audio": "a.wav", "output": "t.npz", "fps": "24"}, "'fps' must be a finite number, got '24'"),
     ({"audio": "a.wav", "output": "t.npz", "fps": -1}, "'fps' must be 0 .* or positive, got -1"),
     ({"audio": "a.wav", "output": "t.npz", "strength": float("nan")}, "'strength' must be a finite number"),
+    ({"audio": "a.wav", "output": "t.npz", "arm_mode": "ik"}, "'arm_mode' must be one of auto, positions, "
+                                                             "proportional, got 'ik'"),
     (["audio"], "expected a JSON object, got list"),
 ])
 def test_a_bad_request_names_where_it_came_from_and_the_field(data, message):

@@ -1,0 +1,165 @@
+"""Shared by the rig-fit test and the contact-sheet tool: every shipped, fixture and generated rig, generated onto
+through the add-on's own operator, and the figures of the baked take (motion, reach, lengths, natural pose).
+
+``RIGS`` names each rig and how to bring it into an empty scene; ``fit(name)`` runs "Generate from audio" (the
+shipped default model, a fixture speech, template row 0) and measures the evaluated rig frame by frame with the
+meshes switched off.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import bpy
+import numpy as np
+from helpers import FIXTURES, RIGS, enable_rigify, import_rig, reset
+from procedural_rigs import build_biped, build_rigify
+
+import addon
+from addon.bake import bake_job, bridge, rig_geometry
+from addon.bake.evaluation import armature_only
+from rigs import default_character
+
+AUDIO = FIXTURES / "speech" / "arctic" / "arctic_a0007.wav"
+FPS = 24
+HUMAN_SHOULDER_WIDTH_M = 0.35  # the figures are scaled as if the rig's shoulder joints were this far apart
+
+
+def _default() -> bpy.types.Object:
+    bpy.ops.wm.open_mainfile(filepath=str(default_character.BLEND))
+    return bpy.data.objects[default_character.NAME]
+
+
+def _rigify() -> bpy.types.Object:
+    enable_rigify()
+    return build_rigify()
+
+
+RIGS_UNDER_TEST = {
+    "default character": _default,
+    "GENEA Geneva": lambda: import_rig(RIGS / "genea_geneva" / "GenevaModel_v2_Tpose_Final.fbx")[0],
+    "GENEA Geneva (BVH: names)": lambda: import_rig(RIGS / "genea_geneva" / "GenevaModel_v2_Tpose_texture-fix.fbx")[0],
+    "CesiumMan": lambda: import_rig(RIGS / "cesium_man" / "CesiumMan.glb")[0],
+    "RiggedFigure": lambda: import_rig(RIGS / "rigged_figure" / "RiggedFigure.glb")[0],
+    "RobotExpressive": lambda: import_rig(RIGS / "robot_expressive" / "RobotExpressive.glb")[0],
+    "Rigify (generated)": _rigify,
+    "3ds Max Biped style": build_biped,
+}
+
+
+@dataclass
+class Fit:
+    """One rig's generated take and what the evaluated rig did with it (positions in armature space)."""
+
+    name: str
+    obj: bpy.types.Object
+    detection: object
+    lifted: object  # the take in armature space
+    report: bridge.BakeReport
+    keypoints: np.ndarray  # the 2-D take, 15 fps
+    frames: np.ndarray
+    joints: dict[str, np.ndarray] = field(default_factory=dict)  # "shoulder"/"elbow"/"wrist" -> (F, 2, 3)
+    rest: dict[str, np.ndarray] = field(default_factory=dict)  # the same at rest, (2, 3)
+    length_error: float = 0.0  # worst change of a driven bone's length over sampled frames, in arm lengths
+    frame: np.ndarray = field(default_factory=lambda: np.eye(3))  # C: armature -> rig space
+    world_scale: float = 1.0
+
+    @property
+    def arm_length(self) -> np.ndarray:
+        return self.lifted.rig.upper_arms + self.lifted.rig.forearms
+
+    def human_scale(self) -> float:
+        """Rig units -> metres of a person whose shoulder joints are 35 cm apart."""
+        return HUMAN_SHOULDER_WIDTH_M / self.lifted.rig.shoulder_width
+
+    def in_rig_space(self, name: str) -> np.ndarray:
+        return self.joints[name] @ self.frame.T
+
+
+class _Capture:
+    """Keeps the lifted take and the bake's report of the operator's run (the operator deletes its files)."""
+
+    def __enter__(self):
+        self.calls = []
+        self._orig = bake_job.BakeJob.run
+        capture = self
+
+        def wrapped(job):
+            out = capture._orig(job)
+            capture.calls.append((job.lifted, job.report))
+            return out
+
+        bake_job.BakeJob.run = wrapped
+        return self
+
+    def __exit__(self, *exc) -> None:
+        bake_job.BakeJob.run = self._orig
+
+
+def bring_in(name: str) -> bpy.types.Object:
+    """An empty scene with the rig (and the add-on registered)."""
+    reset()
+    obj = RIGS_UNDER_TEST[name]()
+    if not hasattr(bpy.types.Scene, "sdt"):
+        addon.register()
+    return obj
+
+
+def generate(obj: bpy.types.Object, audio: Path = AUDIO, template: str = "row:0", arm_mode: str = "AUTO") -> tuple:
+    """Run the operator on ``obj`` (``arm_mode``: the panel's Arms): ``(lifted take, bake report, 2-D keypoints)``."""
+    from sdt_core.formats.take_file import load_take
+
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = FPS, 1.0
+    settings = scene.sdt
+    settings.audio_path, settings.model_path, settings.start_frame = str(audio), "", 1
+    settings.arm_mode = arm_mode
+    work = Path(tempfile.mkdtemp(prefix="sdt_rig_fit_"))
+    try:
+        with _Capture() as capture:
+            result = bpy.ops.sdt.generate_gestures(armature=obj.name, template=template,
+                                                   save_take=str(work / "take.npz"))
+        if result != {"FINISHED"}:
+            raise RuntimeError(f"generating onto {obj.name} returned {result}")
+        keypoints = load_take(work / "take.npz").keypoints.astype(np.float64)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    lifted, report = capture.calls[-1]
+    return lifted, report, keypoints
+
+
+def fit(name: str, audio: Path = AUDIO, arm_mode: str = "AUTO") -> Fit:
+    """Bring the rig in, generate onto it, and measure the evaluated joints on every frame."""
+    obj = bring_in(name)
+    detection = bridge.resolve_rigmap(obj)
+    lifted, report, keypoints = generate(obj, audio, arm_mode=arm_mode)
+    chains = {side: rig_geometry.arm_chain(obj, detection, side) for side in "RL"}
+    c = rig_geometry.frame_rotation(obj, detection, chains)
+    result = Fit(name, obj, detection, report.targets, report, keypoints,
+                 np.arange(1, 1 + lifted.num_frames), frame=c, world_scale=rig_geometry.metres_per_unit(obj))
+    bones = {"shoulder": "upper", "elbow": "elbow", "wrist": "hand"}
+    for joint, attr in bones.items():
+        result.rest[joint] = np.array([obj.data.bones[getattr(chains[s], attr)].head_local for s in "RL"])
+        result.joints[joint] = np.zeros((lifted.num_frames, 2, 3))
+    # the skeleton the take drives: every mapped bone and the arms' riders (a face rig's lips may stretch)
+    names = sorted({*detection.mapped.values(), *(r for chain in chains.values() for r in chain.riders)})
+    rest_lengths = np.array([obj.data.bones[n].length for n in names])
+    unit = float(result.arm_length.mean())
+    scene = bpy.context.scene
+    with armature_only(obj):
+        for i, frame in enumerate(result.frames):
+            scene.frame_set(int(frame))
+            for joint, attr in bones.items():
+                for s, side in enumerate("RL"):
+                    result.joints[joint][i, s] = obj.pose.bones[getattr(chains[side], attr)].head
+            if i % 8 == 0:
+                posed = np.array([(obj.pose.bones[n].tail - obj.pose.bones[n].head).length for n in names])
+                change = np.abs(posed - rest_lengths) / unit
+                result.length_error = max(result.length_error, float(change.max()))
+    return result
+
+
+__all__ = ["AUDIO", "RIGS_UNDER_TEST", "Fit", "bring_in", "fit", "generate"]
