@@ -317,7 +317,8 @@ def test_amounts_default_and_round_trip(tmp_path):
 def test_shipped_axes_match_the_measured_rolls():
     """The axes measured in Blender (blender_tests/test_bridge_axes.py) are the ones the shipped maps carry."""
     maps = builtin_maps()
-    assert maps["genea_geneva"].axis("index.02.L") == (2, -1.0) and maps["genea_geneva"].axis("jaw") == (0, -1.0)
+    assert maps["genea_geneva"].axis("index.02.L") == (2, -1.0)
+    assert maps["genea_geneva"].explicit_axis("jaw") is None  # measured from the chin: its -X shut the mouth
     assert maps["rigify"].axis("thumb.01.L") == (2, 1.0) == maps["rigify_metarig"].axis("thumb.03.L")
     assert maps["default"].axes == {} and maps["mixamo"].axes == {}
 
