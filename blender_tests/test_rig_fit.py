@@ -3,7 +3,7 @@ arms gesture (the baked wrists and elbows move, the elbows leave the rest pose),
 no bone changes length, and the pose is a speaker's (mean upper-arm forward pitch under 35 deg, hands held low in
 the take 10-30 cm in front of the chest, scaled to a 35 cm shoulder width).
 
-Each rig's figures are printed as one ``[fit]`` line (docs/rigs.md §9 lists them).
+Each rig's figures are printed as one ``[fit]`` line (docs/rigs.md §8 lists them).
 """
 
 from __future__ import annotations

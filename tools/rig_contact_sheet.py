@@ -97,7 +97,7 @@ def _motion_cm(track: np.ndarray, scale: float) -> tuple[float, float]:
 
 
 def figures_line(result) -> str:
-    """The measured figures of one rig's take (what docs/rigs.md §9 lists)."""
+    """The measured figures of one rig's take (what docs/rigs.md §8 lists)."""
     scale = result.human_scale()
     low = resample_frames(low_hand_frames(result.keypoints), 15.0, FPS, result.lifted.num_frames)
     figures = pose_figures(low, result.in_rig_space("shoulder"), result.in_rig_space("elbow"),
