@@ -176,7 +176,8 @@ class BatchTest(BlenderTestCase):
         self.assertEqual(take["bake"]["arm_mode"], "proportional")  # its arms are long for its shoulders
         bpy.ops.wm.open_mainfile(filepath=take["outputs"]["blend"])
         self.assertEqual([a.name for a in bpy.data.actions if a.users == 0], [])
-        self.assertEqual(bpy.data.objects["Bip01"].animation_data.action.name, take["action"])
+        strips = [s.action.name for t in bpy.data.objects["Bip01"].animation_data.nla_tracks for s in t.strips]
+        self.assertEqual(strips, [take["action"]])  # the take on its NLA track
 
     def test_a_users_rig_file_with_a_scene(self):
         """An FBX character brought into a scene file of the user's, mapped automatically, exported to USD."""
