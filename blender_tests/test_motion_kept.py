@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import shutil
 import tempfile
-import unittest
 from pathlib import Path
 
 import bpy
@@ -78,10 +77,8 @@ class MotionKeptTest(BlenderTestCase):
         self.tmp = Path(tempfile.mkdtemp(prefix="sdt_motion_kept_"))
         self.addCleanup(shutil.rmtree, self.tmp, True)
 
-    # Not met yet (issue 12, part 5): with the v1 default on the demo speech the baked wrists keep 0.92x the 2-D
-    # within-window std but only 0.80x the wrist speed (2026-12-17, bpy 5.0 module); the default smoothing or the
-    # 15 -> 24 fps keying damps it. Remove the marker when the bake keeps >= 0.9x of both.
-    @unittest.expectedFailure
+    # Met since the bake solves the arms exactly (issue 13): 1.19x the 2-D within-window std and 1.03x its wrist
+    # speed (bpy 5.0 module, 2026-12-17); the IK bake kept 0.92x and 0.80x.
     def test_baked_wrists_keep_the_motion_of_the_2d_take(self):
         """Within-window wrist std and wrist speed of the baked character are at least 0.9x the 2-D take's."""
         from sdt_core.data import DEFAULT_MODEL, DEMO_SPEECH
