@@ -1,7 +1,8 @@
 """Headless batch: one take per speech file on a character, with .usd / .blend outputs and a JSON summary.
 
-    blender -b [scene.blend] --python addon/batch.py -- --audio a.wav [--audio b.wav ...] --rig NAME_OR_FILE
-            --out DIR [--map FILE_OR_NAME] [--template SPEC] [--seed N] [--fps 24] [--usd] [--blend] [--preview] ...
+    blender -b [scene.blend] --python-exit-code 3 --python addon/batch.py -- --audio a.wav [--audio b.wav ...]
+            --rig NAME_OR_FILE --out DIR [--map FILE_OR_NAME] [--template SPEC] [--seed N] [--fps 24] [--usd]
+            [--blend] [--preview] ...
     python -m addon.batch --audio a.wav --rig default --out DIR [--scene scene.blend] ...   (bpy as a module)
 
 ``--rig`` is ``default`` (the bundled character), an object in the scene, or a rig file (.blend, .fbx, .glb,
@@ -10,17 +11,23 @@ through the add-on's own operator (``sdt.generate_gestures``) and, on request, `
 writer, or Blender's own with ``--usd-writer blender`` on 4.1+), ``OUT/<stem>.blend`` and ``OUT/<stem>.mp4`` (the
 2-D preview with the speech, ``sdt.preview_2d``). ``OUT/summary.json``
 lists every file's result. The exit status is 0 when every file worked, 1 when any failed (the reasons on stderr),
-2 for bad arguments or a scene/rig that cannot be prepared. A failed file does not stop the others unless
-``--fail-fast`` is given. The default model is used unless ``--model`` names another.
+2 for bad arguments, an OUT that cannot be written or is in use, or a scene/rig that cannot be prepared (all checked
+before any work), 130/143 when SIGINT/SIGTERM stopped it. A failed file does not stop the others unless
+``--fail-fast`` is given, and leaves nothing in OUT. Nothing in OUT is replaced: a name in use gets ``_1``, ``_2``...
+(unless ``--overwrite``); ``--resume`` keeps the complete takes of an earlier run of the same request. The default
+model is used unless ``--model`` names another. OUT's handling lives in ``batch_outputs``, the signals in
+``batch_signals``, the input checks in ``batch_inputs`` (bpy-free, tested with pytest).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import json
 import os
 import shutil
+import signal
 import sys
 import tempfile
 import time
@@ -42,7 +49,7 @@ if TYPE_CHECKING:
     from sdt_core.inference.template_choice import TemplateChoice
 
 RIG_FILE_SUFFIXES = (".blend", ".fbx", ".glb", ".gltf")
-SUMMARY_NAME = "summary.json"
+OUTPUT_SUFFIXES = (".usd", ".blend", ".take.npz", ".mp4")  # a name is in use in OUT when any of these exists
 
 
 def _module(name: str):
@@ -100,6 +107,10 @@ def parse_args(args: list[str]) -> argparse.Namespace:
     parser.add_argument("--preview", action="store_true",
                         help="write OUT/<audio stem>.mp4: the take's 2-D skeleton video with its speech")
     parser.add_argument("--fail-fast", action="store_true", help="stop at the first failed file")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace outputs of the same names in OUT (default: keep them, write NAME_1.usd ...)")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the takes an earlier run into OUT completed with the same settings and inputs")
     parser.add_argument("--python", default="", metavar="PYTHON",
                         help="the core's Python for a Blender without torch (default: discovered)")
     return parser.parse_args(args)
@@ -195,19 +206,9 @@ def prepare_rig(rig: str, armature: str = "") -> bpy.types.Object:
                          + (f" ({RIG_FILE_SUFFIXES} are read)" if path.suffix else ""))
     before = set(bpy.data.objects)
     suffix = path.suffix.lower()
-    if suffix == ".blend":
-        _append_blend(path)
-    elif suffix == ".fbx":
-        result = bpy.ops.import_scene.fbx(filepath=str(path))
-        if result != {"FINISHED"}:
-            raise BatchError(f"importing {path} returned {result}")
-    elif suffix in (".glb", ".gltf"):
-        _allow_numpy_bool()
-        result = bpy.ops.import_scene.gltf(filepath=str(path))
-        if result != {"FINISHED"}:
-            raise BatchError(f"importing {path} returned {result}")
-    else:
+    if suffix not in RIG_FILE_SUFFIXES:
         raise BatchError(f"--rig {path}: unsupported rig file; use one of {', '.join(RIG_FILE_SUFFIXES)}")
+    _import_rig_file(path, suffix)
     armatures = [o for o in _new_objects(before) if o.type == "ARMATURE"]
     if armature:
         chosen = [o for o in armatures if o.name == armature]
@@ -221,6 +222,53 @@ def prepare_rig(rig: str, armature: str = "") -> bpy.types.Object:
         raise BatchError(f"{path} holds several armatures ({', '.join(o.name for o in armatures)}); "
                          "pick one with --armature")
     return armatures[0]
+
+
+def _import_rig_file(path: Path, suffix: str) -> None:
+    """Bring a rig file's objects into the scene; a damaged or foreign file is one BatchError line naming it."""
+    inputs = _module("batch_inputs")
+    try:
+        inputs.check_file_kind(path, "--rig")
+    except inputs.InputError as exc:
+        raise BatchError(str(exc)) from exc
+    try:
+        if suffix == ".blend":
+            _append_blend(path)
+            return
+        if suffix == ".fbx":
+            result = bpy.ops.import_scene.fbx(filepath=str(path))
+        else:
+            _allow_numpy_bool()
+            result = bpy.ops.import_scene.gltf(filepath=str(path))
+    except (RuntimeError, OSError, ValueError) as exc:  # Blender's reader, or an importer's traceback
+        raise BatchError(f"--rig {path} cannot be read: {_blend_hint(inputs.one_line(exc))}") from exc
+    if result != {"FINISHED"}:
+        raise BatchError(f"--rig {path}: importing it returned {result}")
+
+
+def _blend_hint(message: str) -> str:
+    """Blender's "not a blend file" for a file that starts like one: most likely a newer Blender's."""
+    if "not a blend file" in message:
+        return f"{message} (damaged, or saved by a newer Blender than this {bpy.app.version_string})"
+    return message
+
+
+def _open_scene(scene_file: Path) -> None:
+    """Open ``--scene``: a damaged file, or one saved by a newer Blender, is one BatchError line naming it."""
+    inputs = _module("batch_inputs")
+    if not scene_file.is_file():
+        raise BatchError(f"--scene {scene_file}: no such file")
+    try:
+        inputs.check_file_kind(scene_file, "--scene")
+        bpy.ops.wm.open_mainfile(filepath=str(scene_file))
+    except inputs.InputError as exc:
+        raise BatchError(str(exc)) from exc
+    except RuntimeError as exc:
+        raise BatchError(f"--scene {scene_file} cannot be opened: {_blend_hint(inputs.one_line(exc))}") from exc
+    saved_by = tuple(bpy.data.version)
+    if inputs.newer_than(saved_by, tuple(bpy.app.version)):
+        raise BatchError(f"--scene {scene_file} was saved by Blender {saved_by[0]}.{saved_by[1]}, newer than this "
+                         f"Blender {bpy.app.version_string}: open and save it in this version first")
 
 
 def _apply_map(settings, map_arg: str) -> None:
@@ -253,21 +301,12 @@ def _save_blend(path: Path) -> None:
             raise RuntimeError(f"saving {path} returned {result}")
         tmp.replace(path)
     finally:
-        tmp.unlink(missing_ok=True)
-        tmp.with_suffix(".blend1").unlink(missing_ok=True)
-
-
-def _unique_stems(audio: list[str]) -> list[str]:
-    seen: dict[str, int] = {}
-    stems = []
-    for a in audio:
-        stem = Path(a).stem or "take"
-        seen[stem] = seen.get(stem, 0) + 1
-        stems.append(stem if seen[stem] == 1 else f"{stem}_{seen[stem]}")
-    return stems
+        for leftover in (tmp, tmp.with_suffix(".blend1"), tmp.with_name(tmp.name + "@")):  # @: Blender's own temp
+            leftover.unlink(missing_ok=True)
 
 
 def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: str, out: Path) -> dict:
+    """Generate, bake and write one file's outputs as ``OUT/<stem>.*``; any failure raises (the caller rolls back)."""
     scene = bpy.context.scene
     settings = scene.sdt
     settings.audio_source = "FILE"
@@ -278,7 +317,7 @@ def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: st
         take = str(out / f"{stem}.take.npz") if args.takes else ""
         bpy.ops.sdt.generate_gestures(armature=armature_name, template=str(args.template), save_take=take)
     except RuntimeError as exc:  # the operator's ERROR report
-        raise BatchError(str(exc).removeprefix("Error: ").strip()) from exc
+        raise BatchError(_module("batch_inputs").one_line(exc)) from exc
     strip = _module("bake.takes").newest_take(obj)  # the take is layered on its own NLA track
     if strip is None:
         raise BatchError("the generator made no take")
@@ -294,7 +333,7 @@ def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: st
         try:
             bpy.ops.sdt.preview_2d(output=str(target))
         except RuntimeError as exc:  # the operator's ERROR report
-            raise BatchError(str(exc).removeprefix("Error: ").strip()) from exc
+            raise BatchError(_module("batch_inputs").one_line(exc)) from exc
         entry["outputs"]["preview"] = str(target)
     if args.usd:
         usd_export = _module("usd.export")
@@ -312,11 +351,17 @@ def _one_take(args: argparse.Namespace, armature_name: str, audio: str, stem: st
     return entry
 
 
-def _write_summary(path: Path, summary: dict) -> None:
-    _module("core_link.core_path").ensure_importable()
+def _write_summary(path: Path, summary: dict) -> bool:
+    """Write the summary atomically; False (and a line on stderr) when it cannot be written (a full disk)."""
+    from sdt_core.errors import OutputError
     from sdt_core.formats.atomic import atomic_write
 
-    atomic_write(path, lambda f: f.write((json.dumps(summary, indent=2) + "\n").encode()))
+    try:
+        atomic_write(path, lambda f: f.write((json.dumps(summary, indent=2) + "\n").encode()))
+    except OutputError as exc:
+        print(f"sdt-batch: {exc}", file=sys.stderr)
+        return False
+    return True
 
 
 def _detection_summary(obj: bpy.types.Object) -> dict:
@@ -338,10 +383,7 @@ def _prepare(args: argparse.Namespace, work: Path) -> tuple[Path, str, dict]:
     """Open the scene, register the add-on, bring in the rig, set fps and the take; save it as the base file.
     Returns the base file, the armature's name and what the rig map resolves on it."""
     if args.scene:
-        scene_file = Path(args.scene).expanduser()
-        if not scene_file.is_file():
-            raise BatchError(f"--scene {scene_file}: no such file")
-        bpy.ops.wm.open_mainfile(filepath=str(scene_file))
+        _open_scene(Path(args.scene).expanduser())
     elif not bpy.data.filepath:
         bpy.ops.wm.read_factory_settings(use_empty=True)
     _ensure_registered()
@@ -371,61 +413,226 @@ def _prepare(args: argparse.Namespace, work: Path) -> tuple[Path, str, dict]:
     return base, obj.name, _detection_summary(obj)
 
 
-def run(args: argparse.Namespace) -> int:
-    out = Path(args.out).expanduser().resolve()
-    out.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix="sdt_batch_"))
+def _check_rigmap(obj: bpy.types.Object, settings) -> list[str]:
+    """The rig map every file will use, checked once: a swapped map is an error, absent bones are warnings."""
+    from rigs.rigmap import RigMapError
+
+    bridge = _module("bake.bridge")
     try:
-        args.template = check_template(args.template)
-        args.audio = expand_audio(args.audio)
-    except BatchError as exc:
-        shutil.rmtree(work, ignore_errors=True)
+        detection = bridge.resolve_rigmap(obj, settings.rigmap_mode, settings.rigmap_builtin, settings.rigmap_file)
+    except (RigMapError, bridge.BridgeError) as exc:
+        raise BatchError(str(exc)) from exc
+    for warning in detection.warnings:
+        print(f"sdt-batch: warning: {warning}", file=sys.stderr)
+    return list(detection.warnings)
+
+
+def _file_digest(path: str) -> str | None:
+    """sha256 of an input file named by an argument (None when the argument names no file)."""
+    file = Path(path).expanduser() if path else None
+    return _module("batch_outputs").sha256(file) if file is not None and file.is_file() else None
+
+
+def _request(args: argparse.Namespace) -> dict:
+    """What decides a take's outputs, with the content of every input file: ``--resume`` keeps a take only when
+    its run asked for exactly this."""
+    from sdt_core.data import resolve_model_path
+    from sdt_core.errors import CheckpointError
+
+    try:
+        model = str(resolve_model_path(args.model or None))
+    except CheckpointError:  # no default model installed: each file will say so
+        model = ""
+    template = str(args.template)
+    return {"blender": bpy.app.version_string, "rig": args.rig, "rig_sha256": _file_digest(args.rig),
+            "armature": args.armature, "map": args.map, "map_sha256": _file_digest(args.map),
+            "scene": args.scene, "scene_sha256": _file_digest(args.scene),
+            "model_sha256": _file_digest(model), "template": template,
+            "template_sha256": _file_digest(template.partition(":")[2]) if template.startswith("vector:") else None,
+            "seed": args.seed, "fps": args.fps, "start_frame": args.start_frame, "strength": args.strength,
+            "smoothing": args.smoothing, "usd": args.usd, "usd_writer": args.usd_writer,
+            "copy_audio": args.copy_audio, "blend": args.blend, "takes": args.takes, "preview": args.preview,
+            "arm_mode": args.arm_mode}
+
+
+def _input_files(args: argparse.Namespace) -> set[Path]:
+    """Every file the run reads (speech, scene, rig, map, model, template vector), resolved."""
+    named = [*args.audio, args.scene, args.rig, args.map, args.model]
+    template = str(args.template)
+    if template.startswith("vector:"):
+        named.append(template.partition(":")[2])
+    return {Path(p).expanduser().resolve() for p in named if p and Path(p).expanduser().is_file()}
+
+
+class _Batch:
+    """One run over the speech files: the summary it keeps, and each file done, failed, resumed or rolled back."""
+
+    def __init__(self, args: argparse.Namespace, out: Path, summary_path: Path, stop) -> None:
+        self.args, self.out, self.summary_path, self.stop = args, out, summary_path, stop
+        outputs = _module("batch_outputs")
+        self.rollback = outputs.Rollback(out, keep={outputs.LOCK_NAME, summary_path.name})
+        self.summary: dict = {"blender": bpy.app.version_string, "rig": args.rig, "map": args.map or "auto",
+                              "model": args.model or "default", "template": str(args.template), "seed": args.seed,
+                              "arm_mode": args.arm_mode, "takes": [], "ok": 0, "failed": 0}
+        self.current: dict | None = None  # the entry of the file in progress
+
+    def fail_start(self, exc: Exception) -> int:
         print(f"sdt-batch: {exc}", file=sys.stderr)
-        _write_summary(out / SUMMARY_NAME, {"blender": bpy.app.version_string, "error": str(exc)})
+        self.summary["error"] = str(exc)
+        self._save()
         return 2
-    summary: dict = {"blender": bpy.app.version_string, "rig": args.rig, "map": args.map or "auto",
-                     "model": args.model or "default", "template": str(args.template), "seed": args.seed,
-                     "arm_mode": args.arm_mode, "takes": [], "ok": 0, "failed": 0}
+
+    def _save(self) -> bool:
+        return _write_summary(self.summary_path, self.summary)
+
+    def run(self, base: Path, armature: str) -> int:
+        args, outputs = self.args, _module("batch_outputs")
+        request = _request(args)
+        self.summary["request"] = request
+        kept = outputs.resumable(self.out, request) if args.resume else {}
+        inputs = _input_files(args)
+
+        def in_use(name: str) -> bool:  # an input is never an output, even with --overwrite
+            paths = [(self.out / f"{name}{suffix}").resolve() for suffix in OUTPUT_SUFFIXES]
+            return any(p in inputs for p in paths) or (not args.overwrite and any(p.exists() for p in paths))
+
+        names = outputs.unique_names([Path(a).stem or "take" for a in args.audio], in_use)
+        loaded = True  # the prepared scene is the open file before the first take
+        for i, (audio, name) in enumerate(zip(args.audio, names, strict=True), start=1):
+            started = time.perf_counter()
+            source = Path(audio).expanduser().resolve()
+            digest = _file_digest(str(source))
+            if digest in kept:
+                self._record({**kept[digest], "resumed": True}, i, started)
+                continue
+            self.current = {"audio": str(source), "audio_sha256": digest, "name": name}
+            self.rollback.mark()
+            try:
+                if not loaded:
+                    bpy.ops.wm.open_mainfile(filepath=str(base))
+                    self.stop.check()  # a signal while Blender's handlers ran
+                loaded = False
+                self.current.update(_one_take(args, armature, audio, name, self.out))
+                self.stop.check()  # a signal an operator swallowed: the file is not done
+                self.current["sha256"] = outputs.checksums(self.current["outputs"])
+                self.current["ok"] = True
+            except Exception as exc:  # that file's failure, whatever it is; OUT is left as before it
+                self.stop.check()  # unless a signal caused it
+                self.rollback.undo()
+                text = str(exc) if isinstance(exc, BatchError) else _module("batch_inputs").one_line(exc)
+                self.current.update(ok=False, error=text, outputs={})
+                print(f"sdt-batch: {audio}: {text}", file=sys.stderr)
+            entry, self.current = self.current, None
+            self._record(entry, i, started)
+            if not entry["ok"] and args.fail_fast:
+                self.summary["stopped"] = "--fail-fast"
+                self.summary["skipped"] = [str(Path(a).expanduser().resolve()) for a in args.audio[i:]]
+                break
+        return self.finish()
+
+    def _record(self, entry: dict, i: int, started: float) -> None:
+        entry["seconds"] = round(time.perf_counter() - started, 3)
+        self.summary["takes"].append(entry)
+        self.summary["ok" if entry["ok"] else "failed"] += 1
+        state = ("ok (kept from an earlier run)" if entry.get("resumed") else "ok") if entry["ok"] else "FAILED"
+        print(f"[{i}/{len(self.args.audio)}] {Path(entry['audio']).name}: {state} ({entry['seconds']:.1f} s)",
+              flush=True)
+        self._save()
+
+    def finish(self) -> int:
+        saved = self._save()
+        print(f"sdt-batch: {self.summary['ok']} ok, {self.summary['failed']} failed; summary: "
+              f"{self.summary_path if saved else 'not written'}", flush=True)
+        return 0 if self.summary["failed"] == 0 and not self.summary.get("skipped") else 1
+
+    def interrupted(self, signal_name: str, code: int) -> int:
+        """Roll back the file in progress, list what exists and what was not done; the exit status for the signal."""
+        if self.current is not None:
+            self.rollback.undo()
+            self.summary["takes"].append({**self.current, "ok": False, "interrupted": True, "outputs": {}})
+        self.summary.update(interrupted=True, signal=signal_name)
+        untried = self.args.audio[len(self.summary["takes"]):] if isinstance(self.args.audio, list) else []
+        self.summary["skipped"] = [str(Path(a).expanduser().resolve()) for a in untried]
+        saved = self._save()
+        print(f"sdt-batch: stopped by {signal_name}; {self.summary['ok']} ok; summary: "
+              f"{self.summary_path if saved else 'not written'}", file=sys.stderr, flush=True)
+        return code
+
+
+def run(args: argparse.Namespace) -> int:
+    """The batch, with SIGINT and SIGTERM stopping it at once (exit 130 / 143) wherever it is."""
+    signals = _module("batch_signals")
+    with signals.StopOnSignal(_defer_in_blender_scripts()) as stop:
+        try:
+            return _run(args, stop)
+        except signals.Interrupted as sig:  # before the first file, or while cleaning up after the last
+            return sig.exit_code
+
+
+def _defer_in_blender_scripts():
+    """The signal test that tells Blender's own scripts (app handlers, bundled add-ons) from the add-on and core."""
+    root = Path(_module("core_link.core_path").ensure_importable()).resolve()
+    ours = (Path(__file__).resolve().parent, root / "sdt_core", root / "rigs")
+    foreign = tuple(Path(p).resolve() for p in bpy.utils.script_paths())
+    return _module("batch_signals").in_foreign_script(ours, foreign)
+
+
+def _run(args: argparse.Namespace, stop) -> int:
+    outputs = _module("batch_outputs")
+    try:
+        out = outputs.check_out_folder(Path(args.out))  # before any work: a bad OUT fails in a second
+        lock = outputs.OutLock(out)
+        lock.acquire()
+    except outputs.OutFolderError as exc:
+        print(f"sdt-batch: {exc}", file=sys.stderr)  # no summary: OUT cannot take one, or is another batch's
+        return 2
+    try:
+        work = Path(tempfile.mkdtemp(prefix="sdt_batch_"))
+        try:
+            with _temporary_files_in(work):
+                return _run_locked(args, out, work, stop)
+        finally:
+            stop.disarm()
+            shutil.rmtree(work, ignore_errors=True)
+    finally:
+        lock.release()
+
+
+def _run_locked(args: argparse.Namespace, out: Path, work: Path, stop) -> int:
+    signals = _module("batch_signals")
+    summary_path = _module("batch_outputs").first_free(out, "summary", ".json", overwrite=args.overwrite)
+    batch = _Batch(args, out, summary_path, stop)
     try:
         try:
-            base, armature, summary["rig_map"] = _prepare(args, work)
+            args.template = check_template(args.template)
+            args.audio = expand_audio(args.audio)
+            base, armature, batch.summary["rig_map"] = _prepare(args, work)
+            batch.summary["warnings"] = _check_rigmap(bpy.data.objects[armature], bpy.context.scene.sdt)
         except BatchError as exc:
-            print(f"sdt-batch: {exc}", file=sys.stderr)
-            summary["error"] = str(exc)
-            _write_summary(out / SUMMARY_NAME, summary)
-            return 2
+            stop.check()
+            return batch.fail_start(exc)
         scene = bpy.context.scene
-        summary.update(armature=armature, fps=scene.render.fps / scene.render.fps_base)
-        stems = _unique_stems(args.audio)
-        for i, (audio, stem) in enumerate(zip(args.audio, stems, strict=True), start=1):
-            started = time.perf_counter()
-            entry: dict = {"audio": str(Path(audio).expanduser().resolve()), "name": stem}
-            try:
-                if i > 1:
-                    bpy.ops.wm.open_mainfile(filepath=str(base))
-                entry.update(_one_take(args, armature, audio, stem, out))
-                entry["ok"] = True
-                summary["ok"] += 1
-            except BatchError as exc:
-                entry.update(ok=False, error=str(exc))
-                summary["failed"] += 1
-                print(f"sdt-batch: {audio}: {exc}", file=sys.stderr)
-            entry["seconds"] = round(time.perf_counter() - started, 3)
-            summary["takes"].append(entry)
-            state = "ok" if entry["ok"] else "FAILED"
-            print(f"[{i}/{len(args.audio)}] {Path(audio).name}: {state} ({entry['seconds']:.1f} s)", flush=True)
-            _write_summary(out / SUMMARY_NAME, summary)
-            if not entry["ok"] and args.fail_fast:
-                summary["stopped"] = "--fail-fast"
-                skipped = args.audio[i:]
-                summary["skipped"] = [str(Path(a).expanduser().resolve()) for a in skipped]
-                break
-        _write_summary(out / SUMMARY_NAME, summary)
-        print(f"sdt-batch: {summary['ok']} ok, {summary['failed']} failed; summary: {out / SUMMARY_NAME}",
-              flush=True)
-        return 0 if summary["failed"] == 0 and not summary.get("skipped") else 1
+        batch.summary.update(armature=armature, fps=scene.render.fps / scene.render.fps_base)
+        return batch.run(base, armature)
+    except signals.Interrupted as sig:
+        stop.disarm()
+        return batch.interrupted(signal.Signals(sig.signum).name, sig.exit_code)
+
+
+@contextlib.contextmanager
+def _temporary_files_in(work: Path):
+    """Every temporary file of the run (the add-on's, the USD writer's, the core worker's) goes under ``work``,
+    which is removed at the end, interrupted or not."""
+    saved = tempfile.tempdir, os.environ.get("TMPDIR")
+    tempfile.tempdir, os.environ["TMPDIR"] = str(work), str(work)
+    try:
+        yield
     finally:
-        shutil.rmtree(work, ignore_errors=True)
+        tempfile.tempdir = saved[0]
+        if saved[1] is None:
+            os.environ.pop("TMPDIR", None)
+        else:
+            os.environ["TMPDIR"] = saved[1]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import subprocess
 import unittest
+from collections.abc import Iterator
 from pathlib import Path
 
 import bpy
@@ -62,3 +65,21 @@ def enable_rigify() -> None:
     import addon_utils
 
     addon_utils.enable("rigify", default_set=True)
+
+
+@contextlib.contextmanager
+def tmpfs(folder: Path, options: str) -> Iterator[Path]:
+    """``folder`` (created empty) as a tmpfs mounted with ``options`` ("ro,size=64k": read-only; "size=600k": a
+    small disk) for the block. Root ignores permission bits, so this is how a test gets a read-only folder or a
+    full disk; skipped where mounting is not allowed."""
+    folder.mkdir(parents=True, exist_ok=True)
+    if os.geteuid() != 0:
+        raise unittest.SkipTest("mounting a tmpfs needs root")
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(folder)], capture_output=True,
+                          text=True, check=False)
+    if done.returncode != 0:
+        raise unittest.SkipTest(f"cannot mount a tmpfs here: {done.stderr.strip()}")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", str(folder)], check=True)

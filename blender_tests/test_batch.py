@@ -26,7 +26,7 @@ def batch_command(args: list[str]) -> list[str]:
     """This Blender's way of running the batch: the binary with --python, or ``python -m`` for the bpy module."""
     binary = Path(bpy.app.binary_path or "")
     if binary.name.startswith("blender") and binary.is_file():
-        return [str(binary), "-b", "--factory-startup", "-noaudio", "--python-exit-code", "1",
+        return [str(binary), "-b", "--factory-startup", "-noaudio", "--python-exit-code", "3",  # as the README
                 "--python", str(REPO / "addon" / "batch.py"), "--", *args]
     return [sys.executable, "-m", "addon.batch", *args]
 

@@ -348,15 +348,31 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
     def execute(self, context: bpy.types.Context) -> set[str]:
         if not bpy.app.background:
             return self.invoke(context, None)
-        if not self._prepare(context):
-            return {"CANCELLED"}
         try:
-            self._job.wait(timeout=BACKGROUND_TIMEOUT_S)
-        except RunnerError as exc:
-            self._cleanup_files()
-            self.report({"ERROR"}, str(exc))
+            if not self._prepare(context):
+                return {"CANCELLED"}
+            try:
+                self._job.wait(timeout=BACKGROUND_TIMEOUT_S)
+            except RunnerError as exc:
+                self._cleanup_files()
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
+            return self._complete(context)
+        except KeyboardInterrupt as exc:  # Ctrl-C, or the batch's SIGINT/SIGTERM (batch_signals.Interrupted)
+            self._stop_job()  # no traceback: Blender would print one for an exception leaving the operator
+            self.report({"ERROR"}, f"interrupted ({exc or 'SIGINT'})")
             return {"CANCELLED"}
-        return self._complete(context)
+
+    def _stop_job(self) -> None:
+        """Stop the work and wait (a few seconds at most) until it has ended, then remove its files."""
+        job = self._job
+        if job is not None and not job.finished:
+            job.cancel()
+            try:
+                job.wait(timeout=10)
+            except RunnerError:
+                log.warning("the core did not stop within 10 s of being cancelled")
+        self._cleanup_files()
 
     def invoke(self, context: bpy.types.Context, _event) -> set[str]:
         if bpy.app.background:
