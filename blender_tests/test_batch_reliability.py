@@ -20,6 +20,7 @@ from helpers import FIXTURES, REPO, BlenderTestCase, tmpfs
 from test_batch import batch_command, run_batch
 
 from addon.batch_outputs import LOCK_NAME, OutLock
+from rigs.default_character import BLEND
 
 OGG = FIXTURES / "speech" / "rhubarb" / "en_male_electricity.ogg"  # 1.07 s: the quickest real take
 
@@ -202,7 +203,7 @@ class FailureTest(_Folders):
         (bad / "corrupt.blend").write_bytes(os.urandom(4096))
         (bad / "character.fbx").write_text("; FBX 7.4.0 project file, ASCII, which Blender cannot import\n")
         (bad / "garbage.blend").write_bytes(b"BLENDER-v304" + os.urandom(4096))
-        whole = (REPO / "rigs" / "default_character.blend").read_bytes()
+        whole = BLEND.read_bytes()
         (bad / "truncated.blend").write_bytes(whole[:len(whole) // 2])
         rig_map = json.loads((REPO / "rigs" / "maps" / "default.json").read_text())
         rig_map["bones"]["upper_arm.L"], rig_map["bones"]["forearm.L"] = "forearm.L", "upper_arm.L"
