@@ -12,7 +12,8 @@ import pytest
 
 from addon.batch_inputs import InputError, check_file_kind, newer_than, one_line
 from addon.batch_signals import Interrupted, StopOnSignal, in_foreign_script
-from tests.conftest import FIXTURES, REPO
+from rigs.default_character import BLEND
+from tests.conftest import FIXTURES
 
 
 @pytest.mark.parametrize(("name", "content", "message"), [
@@ -29,7 +30,7 @@ def test_a_file_that_is_not_what_its_suffix_says_is_named(tmp_path, name, conten
 
 
 def test_real_rig_and_scene_files_pass():
-    for path in (REPO / "rigs" / "default_character.blend", FIXTURES / "rigs" / "cesium_man" / "CesiumMan.glb",
+    for path in (BLEND, FIXTURES / "rigs" / "cesium_man" / "CesiumMan.glb",
                  FIXTURES / "rigs" / "genea_geneva" / "GenevaModel_v2_Tpose_Final.fbx"):
         check_file_kind(path, "--rig")
 
