@@ -464,6 +464,21 @@ def _input_files(args: argparse.Namespace) -> set[Path]:
     return {Path(p).expanduser().resolve() for p in named if p and Path(p).expanduser().is_file()}
 
 
+FULL_DISK_BYTES = 1 << 20  # OUT with less free space than this after a failure: say the disk is full
+
+
+def _disk_full_note(out: Path) -> str:
+    """A note for a file's error when OUT's disk is (nearly) full, else an empty string.
+
+    USD's and Blender's own messages for a full disk ("bad arguments to mmap()", "Cannot open file") do not say so.
+    """
+    try:
+        free = shutil.disk_usage(out).free
+    except OSError:
+        return ""
+    return f" ({out} has {free // 1024} kB free: the disk is full)" if free < FULL_DISK_BYTES else ""
+
+
 class _Batch:
     """One run over the speech files: the summary it keeps, and each file done, failed, resumed or rolled back."""
 
@@ -502,8 +517,9 @@ class _Batch:
             started = time.perf_counter()
             source = Path(audio).expanduser().resolve()
             digest = _file_digest(str(source))
-            if digest in kept:
-                self._record({**kept[digest], "resumed": True}, i, started)
+            earlier = kept.pop((str(source), digest), None) if digest else None
+            if earlier is not None:
+                self._record({**earlier, "resumed": True}, i, started)
                 continue
             self.current = {"audio": str(source), "audio_sha256": digest, "name": name}
             self.rollback.mark()
@@ -518,8 +534,9 @@ class _Batch:
                 self.current["ok"] = True
             except Exception as exc:  # that file's failure, whatever it is; OUT is left as before it
                 self.stop.check()  # unless a signal caused it
-                self.rollback.undo()
                 text = str(exc) if isinstance(exc, BatchError) else _module("batch_inputs").one_line(exc)
+                text += _disk_full_note(self.out)  # before the roll-back frees the space
+                self.rollback.undo()
                 self.current.update(ok=False, error=text, outputs={})
                 print(f"sdt-batch: {audio}: {text}", file=sys.stderr)
             entry, self.current = self.current, None

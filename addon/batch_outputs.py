@@ -196,14 +196,17 @@ def summary_files(out: Path) -> list[Path]:
     return sorted(found, key=lambda p: p.stat().st_mtime)
 
 
-def resumable(out: Path, request: Mapping[str, Any]) -> dict[str, dict]:
-    """Earlier results that ``--resume`` keeps: audio sha256 -> the summary entry of a complete take.
+def resumable(out: Path, request: Mapping[str, Any]) -> dict[tuple[str, str], dict]:
+    """Earlier results that ``--resume`` keeps: (audio path, audio sha256) -> the summary entry of a complete take.
+
+    Keyed by path and content both: two speech files with the same bytes are two takes, and a file changed since
+    is done again.
 
     A take counts when its run's ``request`` equals this one (rig, map, model, template, seed, frame rate,
     settings, outputs asked for, Blender version, with the files' hashes), it is ``ok``, and every output it lists
     still exists with the hash recorded for it. Unreadable summaries are passed over.
     """
-    kept: dict[str, dict] = {}
+    kept: dict[tuple[str, str], dict] = {}
     for path in summary_files(out):
         try:
             summary = json.loads(path.read_text())
@@ -213,5 +216,5 @@ def resumable(out: Path, request: Mapping[str, Any]) -> dict[str, dict]:
             continue
         for entry in summary.get("takes", []):
             if isinstance(entry, dict) and entry.get("ok") and entry.get("audio_sha256") and _intact(entry):
-                kept[entry["audio_sha256"]] = entry
+                kept[(str(entry.get("audio")), entry["audio_sha256"])] = entry
     return kept

@@ -174,16 +174,16 @@ class InterruptTest(_Folders):
 
 class FailureTest(_Folders):
     def test_a_full_disk_fails_each_file_and_leaves_nothing_half_written(self):
-        """OUT on a 400 kB disk: each .blend (about 600 kB) fails to save; both files fail with the reason, their
-        outputs are rolled back, and the summary, written in the space that frees, says so."""
-        with tmpfs(self.out, "size=400k"):
+        """OUT on a 200 kB disk: each .usd (about 280 kB) fails to be written; both files fail with the reason,
+        their outputs are rolled back, and the summary, written in the space that frees, says so."""
+        with tmpfs(self.out, "size=200k"):
             proc = run_batch(["--audio", *self.speech("a.ogg", "b.ogg"), "--out", str(self.out), "--usd",
                               "--blend"])
             self.assertEqual(proc.returncode, 1, proc.stdout + proc.stderr)
             summary = json.loads((self.out / "summary.json").read_text())
             self.assertEqual((summary["ok"], summary["failed"]), (0, 2), summary)
             for take in summary["takes"]:
-                self.assertRegex(take["error"], "No space left on device|cannot write|Cannot open file")
+                self.assertRegex(take["error"], "No space left on device|the disk is full")
             self.assertEqual([p.name for p in self.out.iterdir()], ["summary.json"])
 
     def _one_line(self, proc: subprocess.CompletedProcess, *expected: str) -> None:

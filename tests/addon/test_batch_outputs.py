@@ -98,7 +98,7 @@ def test_resume_keeps_only_complete_takes_of_the_same_request(tmp_path):
     broken = {**entry, "audio_sha256": "bb", "outputs": {"usd": str(tmp_path / "gone.usd")}, "sha256": {"usd": "0"}}
     request = {"rig": "default", "seed": 0}
     (tmp_path / "summary.json").write_text(json.dumps({"request": request, "takes": [entry, broken]}))
-    assert list(resumable(tmp_path, request)) == ["aa"]
+    assert list(resumable(tmp_path, request)) == [("/x/a.wav", "aa")]  # path and content: copies are two takes
     assert resumable(tmp_path, {**request, "seed": 1}) == {}
     Path(outputs["blend"]).write_text("changed since")
     assert resumable(tmp_path, request) == {}
