@@ -31,9 +31,11 @@ import signal
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from types import FrameType
+from typing import TYPE_CHECKING, Any
 
 import bpy
 
@@ -47,6 +49,8 @@ else:  # run as a script file (blender --python addon/batch.py): import the add-
 
 if TYPE_CHECKING:
     from sdt_core.inference.template_choice import TemplateChoice
+
+    from .batch_signals import StopOnSignal
 
 RIG_FILE_SUFFIXES = (".blend", ".fbx", ".glb", ".gltf")
 OUTPUT_SUFFIXES = (".usd", ".blend", ".take.npz", ".mp4")  # a name is in use in OUT when any of these exists
@@ -413,7 +417,7 @@ def _prepare(args: argparse.Namespace, work: Path) -> tuple[Path, str, dict]:
     return base, obj.name, _detection_summary(obj)
 
 
-def _check_rigmap(obj: bpy.types.Object, settings) -> list[str]:
+def _check_rigmap(obj: bpy.types.Object, settings: Any) -> list[str]:
     """The rig map every file will use, checked once: a swapped map is an error, absent bones are warnings."""
     from rigs.rigmap import RigMapError
 
@@ -482,7 +486,7 @@ def _disk_full_note(out: Path) -> str:
 class _Batch:
     """One run over the speech files: the summary it keeps, and each file done, failed, resumed or rolled back."""
 
-    def __init__(self, args: argparse.Namespace, out: Path, summary_path: Path, stop) -> None:
+    def __init__(self, args: argparse.Namespace, out: Path, summary_path: Path, stop: StopOnSignal) -> None:
         self.args, self.out, self.summary_path, self.stop = args, out, summary_path, stop
         outputs = _module("batch_outputs")
         self.rollback = outputs.Rollback(out, keep={outputs.LOCK_NAME, summary_path.name})
@@ -586,7 +590,7 @@ def run(args: argparse.Namespace) -> int:
             return sig.exit_code
 
 
-def _defer_in_blender_scripts():
+def _defer_in_blender_scripts() -> Callable[[FrameType | None], bool]:
     """The signal test that tells Blender's own scripts (app handlers, bundled add-ons) from the add-on and core."""
     root = Path(_module("core_link.core_path").ensure_importable()).resolve()
     ours = (Path(__file__).resolve().parent, root / "sdt_core", root / "rigs")
@@ -594,7 +598,7 @@ def _defer_in_blender_scripts():
     return _module("batch_signals").in_foreign_script(ours, foreign)
 
 
-def _run(args: argparse.Namespace, stop) -> int:
+def _run(args: argparse.Namespace, stop: StopOnSignal) -> int:
     outputs = _module("batch_outputs")
     try:
         out = outputs.check_out_folder(Path(args.out))  # before any work: a bad OUT fails in a second
@@ -615,7 +619,7 @@ def _run(args: argparse.Namespace, stop) -> int:
         lock.release()
 
 
-def _run_locked(args: argparse.Namespace, out: Path, work: Path, stop) -> int:
+def _run_locked(args: argparse.Namespace, out: Path, work: Path, stop: StopOnSignal) -> int:
     signals = _module("batch_signals")
     summary_path = _module("batch_outputs").first_free(out, "summary", ".json", overwrite=args.overwrite)
     batch = _Batch(args, out, summary_path, stop)
@@ -637,7 +641,7 @@ def _run_locked(args: argparse.Namespace, out: Path, work: Path, stop) -> int:
 
 
 @contextlib.contextmanager
-def _temporary_files_in(work: Path):
+def _temporary_files_in(work: Path) -> Iterator[None]:
     """Every temporary file of the run (the add-on's, the USD writer's, the core worker's) goes under ``work``,
     which is removed at the end, interrupted or not."""
     saved = tempfile.tempdir, os.environ.get("TMPDIR")

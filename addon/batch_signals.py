@@ -16,6 +16,7 @@ import signal
 from collections.abc import Callable
 from pathlib import Path
 from types import FrameType
+from typing import Any
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -40,7 +41,7 @@ class StopOnSignal:
         self.requested: int | None = None
         self._armed = True
         self._defer = defer or (lambda _frame: False)
-        self._previous: dict[int, object] = {}
+        self._previous: dict[int, Any] = {}  # signal.getsignal's answers
 
     def __enter__(self) -> StopOnSignal:
         for signum in SIGNALS:

@@ -349,7 +349,7 @@ class SDT_OT_generate_gestures(bpy.types.Operator):
         if not bpy.app.background:
             return self.invoke(context, None)
         try:
-            if not self._prepare(context):
+            if not self._prepare(context) or self._job is None:
                 return {"CANCELLED"}
             try:
                 self._job.wait(timeout=BACKGROUND_TIMEOUT_S)
