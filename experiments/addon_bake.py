@@ -247,9 +247,8 @@ def run_once(audio: Path, work: Path, rig: str, usd: bool) -> dict:
         total = time.perf_counter() - t0
     if result != {"FINISHED"}:
         raise SystemExit(f"Generate from audio did not finish: {result}")
-    action = obj.animation_data.action
     out = {"mode": timer.mode, "frames": timer.frames, "core": timer.core, "bake": timer.marks["bake"],
-           "operator": total, "action": action.name, "bake_kind": "BakeJob" if timer.job_class else "IK bake"}
+           "operator": total, "bake_kind": "BakeJob" if timer.job_class else "IK bake"}
     return {**out, **time_usd(obj, work / "bench.usdc")} if usd else out
 
 
