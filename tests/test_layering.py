@@ -32,7 +32,8 @@ CORE_SIDEWAYS = {
     ("cli", "worker"),  # `sdt worker` starts the worker
 }
 ADDON_TIERS = (
-    {"core_link", "errors", "blender_compat"},  # core_link is bpy-free; errors needs core_link's core_path
+    {"core_link", "errors", "blender_compat",  # core_link is bpy-free; errors needs core_link's core_path
+     "batch_inputs", "batch_outputs", "batch_signals"},  # the batch's bpy-free helpers (tested with pytest)
     {"bake", "usd"},
     {"ui", "batch"},
     {"registration"},
