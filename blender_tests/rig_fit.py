@@ -103,6 +103,8 @@ def bring_in(name: str) -> bpy.types.Object:
     """An empty scene with the rig (and the add-on registered)."""
     reset()
     obj = RIGS_UNDER_TEST[name]()
+    if obj.animation_data is not None:  # a glTF's own clip is the active action and would play over the take's
+        obj.animation_data.action = None  # NLA track (layering over a user's action is test_takes' to check)
     if not hasattr(bpy.types.Scene, "sdt"):
         addon.register()
     return obj

@@ -42,9 +42,11 @@ try:
     torch_here = True
 except ImportError:
     torch_here = False
+from addon.bake.takes import newest_take
 obj = bpy.data.objects["SDT_Character"]
+strip = newest_take(obj)  # the take is on its own NLA track; the active action stays the user's
 Path(out).write_text(json.dumps({"had_numpy": had, "hidden": hidden, "numpy": numpy.__file__,
-                                 "result": sorted(result), "action": obj.animation_data.action.name,
+                                 "result": sorted(result), "action": strip.action.name if strip else None,
                                  "torch": torch_here}))
 '''
 
