@@ -153,6 +153,10 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("vae-std-speed-m8-limb5-lr1e3", 64, LONG_STEPS,
             (*SPEED, "loss.motion_margin=8", "loss.limb_length=5.0", "optim.lr=0.001"),
             "vae-std-speed-m8-limb5 at 3.3x the learning rate (1e-3)", frozen=True, vae=True),
+    # Ninth round: the shipped -x2 continued to twice its steps again (the "longer" point at 4,800 steps).
+    Variant("vae-std-speed-m8-limb5-x4", 64, 4 * LONG_STEPS, (*SPEED, "loss.motion_margin=8", "loss.limb_length=5.0"),
+            "vae-std-speed-m8-limb5-x2 continued to twice its steps", frozen=True, vae=True,
+            from_run="vae-std-speed-m8-limb5-x2"),
     # The shipped -x2 with every weight trained (its audio encoder is version 1's, frozen), 400 steps.
     Variant("vae-std-speed-m8-limb5-x2-unfrozen", 64, 400,
             (*SPEED, "loss.motion_margin=8", "loss.limb_length=5.0"),
@@ -256,7 +260,9 @@ def train_variant(work: Path, v: Variant) -> Path:
         sets += ["--set=freeze_audio=true", f"--set=feature_cache={work / FEATURES}"]
     if v.vae:
         sets += ["--set=variant=sdt-vae", f"--set=vae_checkpoint={work / 'runs' / 'vae' / 'vae.safetensors'}"]
-    return train_one(work, v.name, sets, v.steps, writes=v.from_run)
+    # A continued run keeps the name of the run it started as (a continuation of a continuation too).
+    writes = json.loads((run / "config.json").read_text())["name"] if v.from_run else ""
+    return train_one(work, v.name, sets, v.steps, writes=writes)
 
 
 def _seconds(run: Path) -> float:

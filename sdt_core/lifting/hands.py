@@ -242,14 +242,19 @@ def _fit_finger(name: str, rel: np.ndarray, r2: np.ndarray, model: tuple[np.ndar
     return best, np.min(err, axis=-1)
 
 
-def fit_hand(hand: np.ndarray, *, left: bool, shoulder_width: float) -> HandFit:
+def fit_hand(hand: np.ndarray, *, left: bool, shoulder_width: float,
+             curl_step_cost: float = W_CURL_STEP) -> HandFit:
     """Finger curls of one hand.
 
     Args:
         hand: ``(F, 21, 2)`` hand points, pixels.
         left: True for the left hand (mirrored template).
         shoulder_width: the take's shoulder width in pixels (decides when a hand is too small to be there).
+        curl_step_cost: what the path pays per grid step a curl parameter moves between frames (squared palm
+            lengths); 0 chooses each frame's best grid cell on its own (``experiments/hand_fit_path.py``).
     """
+    if not (np.isfinite(curl_step_cost) and curl_step_cost >= 0):
+        raise ValueError(f"curl_step_cost must be a finite number >= 0, got {curl_step_cost}")
     hand = np.asarray(hand, np.float64)
     n = hand.shape[0]
     rots, s = palm_candidates(hand, mirror=left)
@@ -266,7 +271,7 @@ def fit_hand(hand: np.ndarray, *, left: bool, shoulder_width: float) -> HandFit:
             sl = slice(lo, min(lo + CHUNK_FRAMES, n))
             coarse[sl] = _coarse_errors(name, rel[sl], r2[sl], model[name])
         coarse[~valid] = 0.0  # a missing hand: no evidence, the path carries the neighbours' curl through
-        cells = coherent_cells(coarse, _grid(name)[2], W_CURL_STEP)
+        cells = coherent_cells(coarse, _grid(name)[2], curl_step_cost)
         for lo in range(0, n, CHUNK_FRAMES):
             sl = slice(lo, min(lo + CHUNK_FRAMES, n))
             params[name][sl], e = _fit_finger(name, rel[sl], r2[sl], model[name], cells[sl])

@@ -88,3 +88,17 @@ def test_finger_curls_stay_within_anatomical_limits(take):
     for strength in (1.0, 3.0):
         curl = lifted(take, "a_pose", strength=strength).finger_curl
         assert np.all(curl >= 0.0) and np.all(curl <= limits + 1e-12)
+
+
+def test_the_path_cost_smooths_curls_of_a_noisy_hand_and_a_bad_cost_is_refused():
+    """Keypoint noise on the model hand: the shipped path cost gives curls with a smaller second difference than
+    each frame's best cell on its own (cost 0); a negative or non-finite cost is a clear error."""
+    curl, rot = _model_hands(90, 11, left=False)
+    hand = synthesize_hand(curl, rot, 40.0, np.array([-150.0, 250.0]), left=False)
+    hand = hand + np.random.default_rng(0).normal(0.0, 0.6, hand.shape)  # ~1.5 % of the palm length, in pixels
+    free = fit_hand(hand, left=False, shoulder_width=316.0, curl_step_cost=0.0).curl
+    path = fit_hand(hand, left=False, shoulder_width=316.0).curl
+    assert np.abs(np.diff(path, 2, axis=0)).mean() < np.abs(np.diff(free, 2, axis=0)).mean()
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(ValueError, match="curl_step_cost"):
+            fit_hand(hand, left=False, shoulder_width=316.0, curl_step_cost=bad)
