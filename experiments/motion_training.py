@@ -157,6 +157,28 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("vae-std-speed-m8-limb5-x4", 64, 4 * LONG_STEPS, (*SPEED, "loss.motion_margin=8", "loss.limb_length=5.0"),
             "vae-std-speed-m8-limb5-x2 continued to twice its steps", frozen=True, vae=True,
             from_run="vae-std-speed-m8-limb5-x2"),
+    # The motion terms per coordinate gave the body's 9 points 7 % of their weight (the face 58 %), and the
+    # shipped -x2 kept 0.65 of the wrists' std on its own training clips (the face 0.82): the same recipe with
+    # the terms averaged by part, from -x2, 1,200 steps; and with the std and speed terms at weight 2.
+    Variant("vae-std-speed-m8-limb5-x2-parts", 64, LONG_STEPS,
+            (*SPEED, "loss.motion_margin=8", "loss.limb_length=5.0", "loss.motion_by_part=true"),
+            "vae-std-speed-m8-limb5-x2 fine-tuned with the motion terms averaged by part, 1,200 steps", frozen=True,
+            vae=True, init_run="vae-std-speed-m8-limb5-x2"),
+    Variant("vae-std2-speed2-m8-limb5-x2-parts", 64, LONG_STEPS,
+            ("loss.motion_std=2.0", "loss.motion_speed=2.0", "loss.motion_accel=1.0", "loss.motion_margin=8",
+             "loss.limb_length=5.0", "loss.motion_by_part=true"),
+            "-x2-parts with the std and speed terms at weight 2", frozen=True, vae=True,
+            init_run="vae-std-speed-m8-limb5-x2"),
+    Variant("vae-std2-speed2-m8-limb5-x2-parts-long", 64, 2 * LONG_STEPS,
+            ("loss.motion_std=2.0", "loss.motion_speed=2.0", "loss.motion_accel=1.0", "loss.motion_margin=8",
+             "loss.limb_length=5.0", "loss.motion_by_part=true"),
+            "vae-std2-speed2-m8-limb5-x2-parts continued to twice its steps", frozen=True, vae=True,
+            from_run="vae-std2-speed2-m8-limb5-x2-parts"),
+    Variant("vae-std3-speed3-m8-limb5-x2-parts", 64, LONG_STEPS,
+            ("loss.motion_std=3.0", "loss.motion_speed=3.0", "loss.motion_accel=1.0", "loss.motion_margin=8",
+             "loss.limb_length=5.0", "loss.motion_by_part=true"),
+            "-x2-parts with the std and speed terms at weight 3", frozen=True, vae=True,
+            init_run="vae-std-speed-m8-limb5-x2"),
     # The shipped -x2 with every weight trained (its audio encoder is version 1's, frozen), 400 steps.
     Variant("vae-std-speed-m8-limb5-x2-unfrozen", 64, 400,
             (*SPEED, "loss.motion_margin=8", "loss.limb_length=5.0"),

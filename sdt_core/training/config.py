@@ -59,6 +59,10 @@ class LossConfig:
     # generated on its own starts with a swing (the UNet's zero padding), which a whole take, generated in long
     # windows, never shows: with no margin those terms are met by that swing instead of by motion in the clip.
     motion_margin: int = 0
+    # Average motion_std, motion_speed and motion_accel over each part (body, face, left hand, right hand), the
+    # four parts counting equally, instead of over every coordinate: per coordinate, the body's 9 points (the
+    # arms whose motion a viewer sees and the targets measure) are 7 % of each term and the face's 70 are 58 %.
+    motion_by_part: bool = False
     # L1 between generated and real 2-D limb lengths (shoulder span, arms, finger bones) frame by frame, in
     # shoulder spans: keeps a moving take's limbs their length (0 = off).
     limb_length: float = 0.0

@@ -9,7 +9,18 @@ import torch.distributed as dist
 from torch import nn
 
 from ..errors import ConfigError
-from ..keypoints import BODY_LIMBS, L_SHOULDER, LEFT_HAND_LIMBS, R_SHOULDER, RIGHT_HAND_LIMBS, SpeakerStats
+from ..keypoints import (
+    BODY_LIMBS,
+    FACE_OFFSET,
+    L_SHOULDER,
+    LEFT_HAND_LIMBS,
+    LEFT_HAND_OFFSET,
+    NUM_POINTS,
+    R_SHOULDER,
+    RIGHT_HAND_LIMBS,
+    RIGHT_HAND_OFFSET,
+    SpeakerStats,
+)
 from ..models.config import GeneratorConfig, ModelConfig, TemplateKind, VAEConfig
 from ..models.motion_discriminator import lsgan_generator_loss
 from ..models.sdt import SDTModel
@@ -77,18 +88,32 @@ def motion_l1(pred: torch.Tensor, target: torch.Tensor, order: int) -> torch.Ten
     return (pred - target).abs().mean()
 
 
-def motion_std_l1(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+# The parts of the 121 layout (last axis of a pose), for the motion terms averaged by part.
+PARTS: tuple[tuple[int, int], ...] = ((0, FACE_OFFSET), (FACE_OFFSET, LEFT_HAND_OFFSET),
+                                      (LEFT_HAND_OFFSET, RIGHT_HAND_OFFSET), (RIGHT_HAND_OFFSET, NUM_POINTS))
+
+
+def _mean(diff: torch.Tensor, by_part: bool) -> torch.Tensor:
+    """Mean of ``(B, 2, 121)`` differences: over every coordinate, or over each part and then the parts."""
+    if not by_part:
+        return diff.mean()
+    if diff.shape[-1] != NUM_POINTS:
+        raise ConfigError(f"loss.motion_by_part needs poses of the {NUM_POINTS}-point layout, got {diff.shape[-1]}")
+    return torch.stack([diff[..., a:b].mean() for a, b in PARTS]).mean()
+
+
+def motion_std_l1(pred: torch.Tensor, target: torch.Tensor, by_part: bool = False) -> torch.Tensor:
     """Mean absolute difference of each clip's per-coordinate standard deviation over time, ``(B, T, ...)``:
     how much a clip moves, whatever the phase of the motion (a regression that hedges moves too little)."""
-    return (pred.std(dim=1) - target.std(dim=1)).abs().mean()
+    return _mean((pred.std(dim=1) - target.std(dim=1)).abs(), by_part)
 
 
-def motion_magnitude_l1(pred: torch.Tensor, target: torch.Tensor, order: int) -> torch.Tensor:
+def motion_magnitude_l1(pred: torch.Tensor, target: torch.Tensor, order: int, by_part: bool = False) -> torch.Tensor:
     """Mean absolute difference of each clip's per-coordinate mean |``order``-th frame difference|, ``(B, T, ...)``:
     order 1 is how fast a clip moves, order 2 how sharply it changes direction, whatever the phase of the motion."""
     for _ in range(order):
         pred, target = pred[:, 1:] - pred[:, :-1], target[:, 1:] - target[:, :-1]
-    return (pred.abs().mean(dim=1) - target.abs().mean(dim=1)).abs().mean()
+    return _mean((pred.abs().mean(dim=1) - target.abs().mean(dim=1)).abs(), by_part)
 
 
 # The limbs whose 2-D length ``limb_length_l1`` holds to the real clip's: shoulder span, arms, finger bones. The
@@ -134,7 +159,7 @@ def motion_terms(pred: torch.Tensor, poses: torch.Tensor, weights: LossConfig,
                  lengths: LimbLengths | None = None) -> dict[str, torch.Tensor]:
     """The motion terms ``weights`` switches on, for ``(B, T, ...)`` generated and real clips: the velocity and
     acceleration L1 over the whole clip, the std, speed and acceleration matching on its interior
-    (``weights.motion_margin`` frames off each end)."""
+    (``weights.motion_margin`` frames off each end), per coordinate or by part (``weights.motion_by_part``)."""
     extra: dict[str, torch.Tensor] = {}
     if weights.limb_length:
         if lengths is None:
@@ -147,12 +172,13 @@ def motion_terms(pred: torch.Tensor, poses: torch.Tensor, weights: LossConfig,
     m = weights.motion_margin
     if m:
         pred, poses = pred[:, m:pred.shape[1] - m], poses[:, m:poses.shape[1] - m]
+    by_part = weights.motion_by_part
     if weights.motion_std:
-        extra["motion_std"] = motion_std_l1(pred, poses)
+        extra["motion_std"] = motion_std_l1(pred, poses, by_part)
     if weights.motion_speed:
-        extra["motion_speed"] = motion_magnitude_l1(pred, poses, 1)
+        extra["motion_speed"] = motion_magnitude_l1(pred, poses, 1, by_part)
     if weights.motion_accel:
-        extra["motion_accel"] = motion_magnitude_l1(pred, poses, 2)
+        extra["motion_accel"] = motion_magnitude_l1(pred, poses, 2, by_part)
     return extra
 
 

@@ -202,11 +202,31 @@ def test_motion_speed_and_acceleration_match_magnitudes_whatever_the_phase():
     assert motion_magnitude_l1(jitter, wave, 2).item() > 10 * motion_magnitude_l1(wave.roll(16, dims=1), wave, 2)
 
 
+def test_motion_terms_by_part_count_each_part_equally():
+    """Damping only the body's 9 points by half: per coordinate the std term is 9/121 of their std loss, by part
+    (body, face, each hand counting equally) a quarter of it; a layout that is not the 121 points is refused."""
+    from sdt_core.keypoints import FACE_OFFSET
+    from sdt_core.training.modules import motion_magnitude_l1, motion_std_l1
+
+    t = torch.linspace(0, 6.28, 64, dtype=torch.float64)
+    target = torch.sin(t)[None, :, None, None].expand(1, 64, 2, 121).clone()
+    pred = target.clone()
+    pred[..., :FACE_OFFSET] *= 0.5
+    body = (0.5 * target[..., 0].std(dim=1)).mean().item()  # the loss of one damped coordinate
+    assert motion_std_l1(pred, target).item() == pytest.approx(body * FACE_OFFSET / 121)
+    assert motion_std_l1(pred, target, by_part=True).item() == pytest.approx(body / 4)
+    speed = (0.5 * target[..., 0].diff(dim=1).abs().mean(dim=1)).mean().item()
+    assert motion_magnitude_l1(pred, target, 1, by_part=True).item() == pytest.approx(speed / 4)
+    with pytest.raises(ConfigError, match="121-point layout"):
+        motion_std_l1(pred[..., :60], target[..., :60], by_part=True)
+
+
 def test_velocity_acceleration_and_discriminator_train_and_resume_exactly(tmp_path, data_root):
     """A run with the velocity, acceleration, motion-std, speed and adversarial terms logs them and the discriminator's
     loss, and a run stopped mid-epoch and resumed (discriminator and its optimiser restored) ends bit-identical."""
     extra = ("variant=bp", "epochs=1", "loss.velocity=0.5", "loss.acceleration=0.25", "loss.motion_std=0.5",
              "loss.motion_speed=0.5", "loss.motion_accel=0.25", "loss.motion_gan=0.1", "loss.motion_margin=4",
+             "loss.motion_by_part=true",
              "loss.limb_length=0.5", "discriminator.channels=16,32,64", "max_steps=10")
     straight = train(_cfg(data_root, tmp_path / "a", *extra), progress=False)
     records = [r for r in _metrics(tmp_path / "a") if "l1" in r]
