@@ -22,12 +22,12 @@ from pathlib import Path
 import bpy  # noqa: TID251 (runs inside Blender)
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+sys.path[:0] = [str(REPO), str(REPO / "tools")]
 
-import addon  # noqa: E402
+from default_scene import open_default_scene  # noqa: E402  (tools/)
+
 from addon import blender_compat  # noqa: E402
 from addon.bake import key_reduce, takes  # noqa: E402
-from rigs import default_character  # noqa: E402
 
 SPEECH = REPO / "sdt_core" / "data" / "demo_speech.wav"
 
@@ -42,15 +42,7 @@ def _args() -> argparse.Namespace:
 
 def main() -> None:
     args = _args()
-    bpy.ops.wm.open_mainfile(filepath=str(default_character.BLEND))
-    addon.register()
-    scene = bpy.context.scene
-    scene.render.fps, scene.render.fps_base = 24, 1.0
-    settings = scene.sdt
-    settings.audio_path, settings.start_frame = str(SPEECH), 1
-    settings.take_mode, settings.template_index = "TEMPLATE", 0
-    obj = bpy.data.objects[default_character.NAME]
-    bpy.context.view_layer.objects.active = obj
+    obj = open_default_scene(SPEECH)
     if bpy.ops.sdt.generate_gestures() != {"FINISHED"}:
         raise SystemExit("the take was not made")
     take = takes.find_takes(obj)[-1]

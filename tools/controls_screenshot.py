@@ -18,9 +18,8 @@ import bpy  # noqa: TID251 (runs inside Blender)
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "tools")]
 
+from default_scene import open_default_scene  # noqa: E402
 from window_shot import run_steps, save_crop  # noqa: E402  (tools/, beside this script)
-
-from rigs import default_character  # noqa: E402
 
 OUT = Path(sys.argv[sys.argv.index("--") + 1]).resolve() if "--" in sys.argv[:-1] else REPO / "docs" / \
     "controls_panel.png"
@@ -34,22 +33,14 @@ def _view3d():
 
 
 def _setup() -> None:
-    import addon
     from addon.ui import panels
-
-    panels.SDT_PT_controls.bl_options = set()  # open, for the picture
-    bpy.ops.wm.open_mainfile(filepath=str(default_character.BLEND))
-    addon.register()
     from sdt_core.data import DEMO_SPEECH
 
+    panels.SDT_PT_controls.bl_options = set()  # open, for the picture
+    open_default_scene(DEMO_SPEECH)
     scene = bpy.context.scene
-    scene.render.fps, scene.render.fps_base = 24, 1.0
-    armature = bpy.data.objects[default_character.NAME]
-    scene.sdt.audio_path, scene.sdt.armature = str(DEMO_SPEECH), armature
-    scene.sdt.take_mode, scene.sdt.template_index = "TEMPLATE", 0
     scene.sdt.arms_strength, scene.sdt.head_pitch, scene.sdt.silence = 0.8, 0.0872664626, "REST"
     scene.sdt.reduce_keys, scene.sdt.regen_first, scene.sdt.regen_last = True, 60, 120
-    bpy.context.view_layer.objects.active = armature
 
 
 def _steps():

@@ -24,11 +24,10 @@ from mathutils import Vector  # noqa: TID251 (runs inside Blender)
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "tools")]
 
+from default_scene import open_default_scene  # noqa: E402  (tools/, beside this script)
 from rig_contact_sheet import _camera, _look, _render, save_png, sheet  # noqa: E402  (tools/, beside this)
 
-import addon  # noqa: E402
 from addon.bake import takes  # noqa: E402
-from rigs import default_character  # noqa: E402
 
 SPEECH = REPO.parent / "shared" / "fixtures" / "speech" / "librispeech" / "librispeech_train-clean-100" / \
     "1926-143879-0000.flac"
@@ -48,15 +47,9 @@ def _args() -> argparse.Namespace:
 
 def main() -> None:
     args = _args()
-    bpy.ops.wm.open_mainfile(filepath=str(default_character.BLEND))
-    addon.register()
+    obj = open_default_scene(SPEECH)
     scene = bpy.context.scene
-    scene.render.fps, scene.render.fps_base = 24, 1.0
     settings = scene.sdt
-    settings.audio_path, settings.start_frame = str(SPEECH), 1
-    settings.take_mode, settings.template_index = "TEMPLATE", 0
-    obj = bpy.data.objects[default_character.NAME]
-    bpy.context.view_layer.objects.active = obj
     scene.render.engine = "BLENDER_WORKBENCH"
     scene.display.shading.light = "STUDIO"
     scene.display.shading.color_type = "OBJECT"

@@ -34,6 +34,7 @@ import bpy  # noqa: TID251 (runs inside Blender)
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "tools")]
 
+from default_scene import open_default_scene  # noqa: E402
 from window_shot import run_steps, save_crop  # noqa: E402  (tools/, beside this script)
 
 from rigs import default_character  # noqa: E402  (after the path: rigs lives in the repository)
@@ -59,25 +60,13 @@ def _view3d():
 
 
 def _setup() -> None:
-    import addon
-
-    bpy.ops.wm.open_mainfile(filepath=str(default_character.BLEND))
-    if not hasattr(bpy.types.Scene, "sdt"):
-        addon.register()
     from experiments.addon_bake import tiled_wav
     from sdt_core.data import DEMO_SPEECH
 
     SPEECH.parent.mkdir(exist_ok=True)
     shutil.copyfile(DEMO_SPEECH, SPEECH)
     tiled_wav(DEMO_SPEECH, LONG_SPEECH_S, LONG_SPEECH)
-    scene = bpy.context.scene
-    scene.render.fps, scene.render.fps_base = 24, 1.0
-    armature = bpy.data.objects["SDT_Character"]
-    scene.sdt.audio_path = str(SPEECH)
-    scene.sdt.armature = armature
-    for obj in bpy.context.view_layer.objects:
-        obj.select_set(obj is armature)
-    bpy.context.view_layer.objects.active = armature
+    open_default_scene(SPEECH)
 
 
 def _steps():
