@@ -2,6 +2,7 @@
 baselines (Speech2Gesture, Audio to Body Dynamics, MoGlow) trained and measured the same way, on this machine.
 
     python experiments/baselines.py WORK_DIR [--steps 120] [--channels 64] [--hidden 800] [--jobs 2] [--stage all]
+                                    [--only MODEL ...]
 
 Stages (each skips what is already done, so a stopped run continues where it was):
 
@@ -98,6 +99,8 @@ def train_one(work: Path, variant: str, args: argparse.Namespace, steps: int) ->
 def train_all(work: Path, args: argparse.Namespace) -> None:
     """Every run, ``--jobs`` at a time, the longest first; template-VAE waits for the pose VAE it reads."""
     chains = [["moglow"], ["s2g", "none", "bp"], ["vae", "sdt-vae", "abd"]]
+    if args.only:  # a subset (the pose VAE stays in, at its own budget: template-VAE reads it)
+        chains = [[v for v in chain if v in args.only or v == "vae"] for chain in chains]
 
     def run_chain(chain: list[str]) -> None:
         for variant in chain:
@@ -226,6 +229,8 @@ def main() -> None:
                         "OMP_NUM_THREADS=1, use a shared machine best)")
     parser.add_argument("--seconds", type=float, default=60.0, help="speech length of the speed test")
     parser.add_argument("--stage", choices=("all", "data", "train", "report"), default="all")
+    parser.add_argument("--only", nargs="+", choices=MODELS, help="train only these models (the report lists the "
+                        "others that have not reached --steps as missing)")
     args = parser.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     if args.stage in ("all", "data", "train"):
