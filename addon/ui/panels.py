@@ -10,6 +10,7 @@ from .. import blender_compat
 from ..bake import bridge
 from ..bake.rig_access import armature_of
 from . import run_status, style_browser, styles, take_compare, take_list, take_sound
+from .panel_base import GenerateSubPanel, SidebarPanel
 from .properties import get_scene_settings
 
 if TYPE_CHECKING:
@@ -34,12 +35,9 @@ def _detection(obj: bpy.types.Object, settings: SDT_SceneSettings) -> Detection 
     return _DETECTIONS[key]
 
 
-class SDT_PT_generate(bpy.types.Panel):
+class SDT_PT_generate(SidebarPanel, bpy.types.Panel):
     bl_label = "Gestures from audio"
     bl_idname = "SDT_PT_generate"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "SDT"
 
     def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
@@ -111,15 +109,11 @@ def _draw_playback(layout: bpy.types.UILayout, scene: bpy.types.Scene, settings:
         layout.label(text="No audio sync: may drift", icon="ERROR")
 
 
-class SDT_PT_controls(bpy.types.Panel):
+class SDT_PT_controls(GenerateSubPanel, bpy.types.Panel):
     """Strength per body part, offsets and the behaviour in silence (docs/addon.md, "Controls")."""
 
     bl_label = "Controls"
     bl_idname = "SDT_PT_controls"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "SDT"
-    bl_parent_id = "SDT_PT_generate"
     bl_options = {"DEFAULT_CLOSED"}  # noqa: RUF012 (Blender reads it as a plain class attribute)
 
     def draw(self, context: bpy.types.Context) -> None:
@@ -167,50 +161,34 @@ def _draw_regenerate(layout: bpy.types.UILayout, context: bpy.types.Context, set
     op.range_first, op.range_last, op.crossfade = settings.regen_first, settings.regen_last, settings.regen_crossfade
 
 
-class SDT_PT_takes(bpy.types.Panel):
+class SDT_PT_takes(GenerateSubPanel, bpy.types.Panel):
     bl_label = "Takes"
     bl_idname = "SDT_PT_takes"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "SDT"
-    bl_parent_id = "SDT_PT_generate"
 
     def draw(self, context: bpy.types.Context) -> None:
         take_list.draw_take_list(self.layout, context)
         take_compare.draw_compare(self.layout, context)
 
 
-class SDT_PT_styles(bpy.types.Panel):
+class SDT_PT_styles(GenerateSubPanel, bpy.types.Panel):
     bl_label = "Favourite styles"
     bl_idname = "SDT_PT_styles"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "SDT"
-    bl_parent_id = "SDT_PT_generate"
 
     def draw(self, context: bpy.types.Context) -> None:
         styles.draw_favourites(self.layout, context)
 
 
-class SDT_PT_style_browser(bpy.types.Panel):
+class SDT_PT_style_browser(GenerateSubPanel, bpy.types.Panel):
     bl_label = "Style browser"
     bl_idname = "SDT_PT_style_browser"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "SDT"
-    bl_parent_id = "SDT_PT_generate"
 
     def draw(self, context: bpy.types.Context) -> None:
         style_browser.draw_browser(self.layout, context)
 
 
-class SDT_PT_rig(bpy.types.Panel):
+class SDT_PT_rig(GenerateSubPanel, bpy.types.Panel):
     bl_label = "Rig map"
     bl_idname = "SDT_PT_rig"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "SDT"
-    bl_parent_id = "SDT_PT_generate"
 
     def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout

@@ -22,6 +22,7 @@ from ..core_link import launch
 from ..core_link.errors import RunnerError
 from ..core_link.job import Job
 from ..errors import AddonError
+from .panel_base import GenerateSubPanel
 from .preferences import get_preferences
 from .properties import get_scene_settings
 
@@ -225,13 +226,9 @@ class SDT_OT_open_preview(bpy.types.Operator):
         return bpy.ops.wm.path_open(filepath=get_scene_settings(context.scene).preview_video)
 
 
-class SDT_PT_preview(bpy.types.Panel):
+class SDT_PT_preview(GenerateSubPanel, bpy.types.Panel):
     bl_label = "2-D preview"
     bl_idname = "SDT_PT_preview"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "SDT"
-    bl_parent_id = "SDT_PT_generate"
     bl_options = {"DEFAULT_CLOSED"}  # noqa: RUF012 (Blender reads it as a plain class attribute)
 
     def draw(self, context: bpy.types.Context) -> None:
