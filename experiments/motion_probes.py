@@ -17,6 +17,9 @@ model or on the speech:
   measured the same way, against the model; and the model on four training readers' recordings;
 * ``path``: the range (p5-p95) of the right wrist's height and sideways place over each espeak-ng sentence, in %
   of the shoulder width below and beside the neck, for the model (template seed 0) and the speaker (seed 0);
+* ``changes``: what a style that changes within a take would add: each espeak-ng take alternates between the takes
+  of two templates (seeds s and s + 100) every 45 or 60 frames, cross-faded over 15 frames (an estimate from whole
+  takes, not a model whose template changes);
 * ``parts``: on 256 training clips, the ratio of generated to real per-coordinate std (interior, 8 frames off each
   end, the dataset's normalised space) for the body, face and each hand, and for the wrists and elbows, with each
   clip's own template row, a random row, and the zero template.
@@ -64,7 +67,7 @@ class Speech:
     held: list[Path]
     tmp: Path
     work: Path
-PROBES = ("windows", "level", "voice", "pitch", "context", "length", "speaker", "path", "parts")
+PROBES = ("windows", "level", "voice", "pitch", "context", "length", "speaker", "path", "changes", "parts")
 
 
 def _line(label: str, std: float, speed: float) -> None:
@@ -170,6 +173,26 @@ def path(model: SDTModel, sp: Speech) -> None:
         print(f"  sentence {k}: " + "; ".join(parts), flush=True)
 
 
+def changes(model: SDTModel, sp: Speech) -> None:
+    from scipy.ndimage import uniform_filter1d
+
+    for every in (0, 60, 45):
+        takes = []
+        for f in sp.espeak:
+            for s in SEEDS:
+                a = generate_file.generate_take(model, f, seed=s).keypoints.astype(np.float64)
+                if not every:
+                    takes.append(a)
+                    continue
+                b = generate_file.generate_take(model, f, seed=s + 100).keypoints.astype(np.float64)
+                n = min(len(a), len(b))
+                w = uniform_filter1d(((np.arange(n) // every) % 2).astype(np.float64), 15, mode="nearest")
+                takes.append((1 - w)[:, None, None] * a[:n] + w[:, None, None] * b[:n])
+        stats = motion_stats(takes)
+        label = f"espeak-ng, the template changing every {every} frames" if every else "espeak-ng, one template"
+        _line(label, 100 * stats.window_std, 100 * stats.speed)
+
+
 @torch.no_grad()
 def parts(model: SDTModel, sp: Speech, clips: int = 256) -> None:
     from sdt_core.dataset.torch_data import ClipDataset
@@ -205,7 +228,7 @@ def parts(model: SDTModel, sp: Speech, clips: int = 256) -> None:
 
 PROBE_FUNCTIONS: dict[str, Callable[[SDTModel, Speech], None]] = {
     "windows": windows, "level": level, "voice": voice, "pitch": pitch, "context": context, "length": length,
-    "speaker": speaker, "path": path, "parts": parts}
+    "speaker": speaker, "path": path, "changes": changes, "parts": parts}
 
 
 def main() -> None:
