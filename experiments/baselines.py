@@ -125,25 +125,36 @@ def _speech(seconds: float, folder: Path) -> Path:
     return path
 
 
-def generation_speed(model_files: dict[str, Path], seconds: float) -> dict[str, dict[str, float]]:
-    """Realtime factor of the whole generation (decode, features, network, windows) on ``seconds`` of speech."""
+def generation_speed(model_files: dict[str, Path], seconds: float) -> dict[str, dict[str, float | str]]:
+    """Realtime factor of the whole generation (decode, features, network, windows) on ``seconds`` of speech.
+
+    A model whose take ``sdt generate`` refuses (keypoints far outside the speaker, ``check_generated``) is timed up
+    to the refusal, which comes after the whole take is generated, and its row says why it was refused."""
+    from sdt_core.errors import KeypointError
     from sdt_core.formats.checkpoint import load_model
     from sdt_core.inference.generate_file import generate_take
 
-    out = {}
+    def timed(model: object, speech: Path) -> tuple[float, str]:
+        t = time.perf_counter()
+        try:
+            generate_take(model, speech, seed=0)  # type: ignore[arg-type]
+        except KeypointError as exc:
+            return time.perf_counter() - t, str(exc)
+        return time.perf_counter() - t, ""
+
+    out: dict[str, dict[str, float | str]] = {}
     with tempfile.TemporaryDirectory(prefix="sdt-baselines-") as tmp:
         speech, warm = _speech(seconds, Path(tmp)), _speech(5, Path(tmp))
         for name, path in model_files.items():
             model = load_model(path)
-            generate_take(model, warm, seed=0)  # warm-up (and librosa's first import for abd)
-            runs = []
-            for _ in range(2):
-                t = time.perf_counter()
-                generate_take(model, speech, seed=0)
-                runs.append(time.perf_counter() - t)
-            best = min(runs)
+            timed(model, warm)  # warm-up (and librosa's first import for abd)
+            runs = [timed(model, speech) for _ in range(2)]
+            best, refused = min(runs)
             out[name] = {"seconds": best, "realtime_factor": seconds / best}
-            print(f"{name}: {seconds:g} s of speech in {best:.2f} s", flush=True)
+            if refused:
+                out[name]["refused"] = refused
+            print(f"{name}: {seconds:g} s of speech in {best:.2f} s{' (refused: ' + refused + ')' if refused else ''}",
+                  flush=True)
     return out
 
 
@@ -172,9 +183,13 @@ def report(work: Path, args: argparse.Namespace) -> dict:
         raise SystemExit(f"nothing to report yet in {work}: no model (or no pose VAE) reached its budget")
     files = {v: work / "runs" / v / f"{v}.safetensors" for v in done}
     vae = work / "runs" / "vae" / "vae.safetensors"
-    sdt("evaluate", *(str(files[v]) for v in done), "--data", str(work / "data"), "--speaker", "benchmark",
-        "--vae", str(vae), "--out", str(work / "eval"), "--seed", str(args.seed))
-    rows = json.loads((work / "eval" / "results.json").read_text())
+    results = work / "eval" / "results.json"
+    kept = results.is_file() and results.stat().st_mtime > max(f.stat().st_mtime for f in (*files.values(), vae)) \
+        and {r["model"] for r in json.loads(results.read_text())} == set(done)
+    if not kept:  # the evaluation of these very files is kept, so that a report can be redone without it
+        sdt("evaluate", *(str(files[v]) for v in done), "--data", str(work / "data"), "--speaker", "benchmark",
+            "--vae", str(vae), "--out", str(work / "eval"), "--seed", str(args.seed))
+    rows = json.loads(results.read_text())
     timing = {v: json.loads((work / "runs" / v / "time.json").read_text()) for v in (*done, "vae")}
     result = {"steps": args.steps, "batch_size": 32, "channels": args.channels, "hidden": args.hidden,
               "discriminator": args.disc_channels, "vae_steps": args.vae_steps,
@@ -205,7 +220,8 @@ def format_table(result: dict) -> str:
         params = f"{p['generation'] / 1e6:.2f} M" + (f" (+{p['training_only'] / 1e6:.2f} M D)" if p["training_only"]
                                                      else "")
         lines.append(f"| {LABELS[v]} (`{v}`) | {r['L2']:.2f} | {r['E_lip']:.4f} | {r['FTD']:.2f} | {params} | "
-                     f"{t['cpu_s'] / 60:.1f} / {t['wall_s'] / 60:.1f} | {s['realtime_factor']:.1f} |")
+                     f"{t['cpu_s'] / 60:.1f} / {t['wall_s'] / 60:.1f} | {s['realtime_factor']:.1f}"
+                     f"{' (take refused)' if 'refused' in s else ''} |")
     return "\n".join(lines)
 
 
