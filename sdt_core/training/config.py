@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +36,10 @@ class OptimConfig:
     weight_decay: float = 0.0
     milestones: tuple[int, ...] = (90, 98)  # epochs after which lr is multiplied by gamma
     gamma: float = 0.1
+    # Clip the global norm of the gradient to this before each step (0 = off; the reference does not clip). A
+    # normalising flow's loss can spike by orders of magnitude in one step (MoGlow at 3e-4 went from 0.1 to 2,457);
+    # the step's norm before clipping is logged as ``grad_norm``.
+    grad_clip: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -101,6 +106,8 @@ class TrainConfig:
             raise ConfigError("batch_size must be at least 2 (the template KL needs batch statistics)")
         if self.epochs < 1:
             raise ConfigError("epochs must be at least 1")
+        if not (math.isfinite(self.optim.grad_clip) and self.optim.grad_clip >= 0):
+            raise ConfigError(f"optim.grad_clip must be a finite number >= 0 (0 = off), got {self.optim.grad_clip}")
         loss = self.loss
         motion = (loss.velocity, loss.acceleration, loss.motion_std, loss.motion_gan, loss.motion_speed,
                   loss.motion_accel, loss.limb_length)

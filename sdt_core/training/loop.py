@@ -377,6 +377,11 @@ def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dic
                              batch["clip_index"].to(rt.device), **extra)
             opt.zero_grad(set_to_none=True)
             losses.total.backward()
+            if cfg.optim.grad_clip:  # after DDP's all-reduce: every process clips the same gradient
+                params = [p for group in opt.param_groups for p in group["params"] if p.grad is not None]
+                extra_norm = {"grad_norm": float(torch.nn.utils.clip_grad_norm_(params, cfg.optim.grad_clip))}
+            else:
+                extra_norm = {}
             opt.step()
             if adversary is not None:  # the discriminator steps after the generator, as the reference's does
                 d_loss = adversary.step(batch["poses"].to(rt.device), losses.pred, cfg.loss.motion_gan)
@@ -389,7 +394,7 @@ def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dic
                     bar.update(1)
                 if step % cfg.log_every == 0 or step == 1:
                     extra_log = {"disc": d_loss} if adversary is not None else {}
-                    _log_line(run, {"step": step, "epoch": epoch, **losses.items(), **extra_log,
+                    _log_line(run, {"step": step, "epoch": epoch, **losses.items(), **extra_log, **extra_norm,
                                     "clips_per_s": rate, "lr": opt.param_groups[0]["lr"]})
             if step >= total_steps:
                 break

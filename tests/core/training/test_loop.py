@@ -241,6 +241,26 @@ def test_velocity_acceleration_and_discriminator_train_and_resume_exactly(tmp_pa
     assert "discriminator" in state and "disc_optimizer" in state
 
 
+def test_gradient_clipping_bounds_the_step_logs_the_norm_and_resumes_exactly(tmp_path, data_root):
+    """``optim.grad_clip`` clips the gradient's global norm before each step: the run logs each step's norm before
+    clipping, its weights differ from an unclipped run's once the norm exceeds the bound, a run stopped and resumed
+    with it ends bit-identical, and a negative bound is refused."""
+    extra = ("variant=bp", "epochs=1", "optim.grad_clip=0.05", "max_steps=6")
+    clipped = train(_cfg(data_root, tmp_path / "a", *extra), progress=False)
+    norms = [r["grad_norm"] for r in _metrics(tmp_path / "a") if "l1" in r]
+    assert len(norms) == 6 and all(np.isfinite(norms)) and max(norms) > 0.05  # the bound was reached
+    free = train(_cfg(data_root, tmp_path / "free", *extra[:2], "max_steps=6"), progress=False)
+    assert not all("grad_norm" in r for r in _metrics(tmp_path / "free") if "l1" in r)
+    a, f = _weights(clipped), _weights(free)
+    assert any(not torch.equal(a[k], f[k]) for k in a)
+    train(_cfg(data_root, tmp_path / "b", *extra[:-1], "max_steps=3"), progress=False)
+    resumed = _weights(train(None, resume=tmp_path / "b", overrides={"max_steps": "6"}, progress=False))
+    assert all(torch.equal(a[k], resumed[k]) for k in a)
+    for bad in ("-1", "nan"):
+        with pytest.raises(ConfigError, match="grad_clip"):
+            load_config(None, ["variant=bp", f"optim.grad_clip={bad}"])
+
+
 def test_init_from_starts_a_run_from_another_models_weights(tmp_path, data_root):
     """``init_from`` copies every weight of the same name (fine-tuning) except those it is told to keep; a model of
     another width is refused."""
