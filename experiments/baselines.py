@@ -133,11 +133,12 @@ def generation_speed(model_files: dict[str, Path], seconds: float) -> dict[str, 
     from sdt_core.errors import KeypointError
     from sdt_core.formats.checkpoint import load_model
     from sdt_core.inference.generate_file import generate_take
+    from sdt_core.models.sdt import SDTModel
 
-    def timed(model: object, speech: Path) -> tuple[float, str]:
+    def timed(model: SDTModel, speech: Path) -> tuple[float, str]:
         t = time.perf_counter()
         try:
-            generate_take(model, speech, seed=0)  # type: ignore[arg-type]
+            generate_take(model, speech, seed=0)
         except KeypointError as exc:
             return time.perf_counter() - t, str(exc)
         return time.perf_counter() - t, ""

@@ -24,21 +24,15 @@ import time
 
 import numpy as np
 
-from sdt_core.keypoints import LEFT_HAND, RIGHT_HAND
+from sdt_core.keypoints import LEFT_HAND, RIGHT_HAND, shoulder_width
 from sdt_core.lifting.hands import fit_hand, synthesize_hand
 from sdt_core.lifting.key_reduction import reduce_keys
 from tests.core.lifting.test_controls import demo_take
 from tests.core.lifting.test_hands import _model_hands
 
 
-def _shoulder_width(kp: np.ndarray) -> float:
-    from sdt_core.keypoints import L_SHOULDER, R_SHOULDER
-
-    return float(np.median(np.linalg.norm(kp[:, L_SHOULDER] - kp[:, R_SHOULDER], axis=-1)))
-
-
 def measure(cost: float, kp: np.ndarray, repeats: int) -> dict[str, float]:
-    sw = _shoulder_width(kp)
+    sw = float(np.median(shoulder_width(kp)))
     curls = np.stack([fit_hand(kp[:, list(h)], left=left, shoulder_width=sw, curl_step_cost=cost).curl
                       for h, left in ((RIGHT_HAND, False), (LEFT_HAND, True))], axis=1)  # (F, 2, 5, 3)
     deg = np.degrees(curls.reshape(len(curls), -1))

@@ -32,7 +32,7 @@ from sdt_core.data import DEMO_SPEECH
 from sdt_core.formats.checkpoint import load_model
 from sdt_core.inference.generate_file import generate_take
 from sdt_core.inference.template_choice import TemplateChoice
-from sdt_core.keypoints import L_SHOULDER, R_ELBOW, R_SHOULDER, R_WRIST, from_openpose137
+from sdt_core.keypoints import R_ELBOW, R_WRIST, from_openpose137, shoulder_width
 from sdt_core.lifting import lift_take
 from sdt_core.lifting.pose_figures import human_scale, low_hand_frames, pose_figures
 from tests.core.lifting.test_rig_fit import default_rig
@@ -45,7 +45,7 @@ UNSEEN_KEYS = ("window_std_pct", "speed_pct", "high_share", "lip_energy_r", "wri
 
 def forearm_spread(kp: np.ndarray) -> tuple[float, float, float]:
     """p10, p50, p98 of the right forearm's 2-D length, in the take's median shoulder widths."""
-    sw = np.median(np.linalg.norm(kp[:, L_SHOULDER] - kp[:, R_SHOULDER], axis=-1))
+    sw = np.median(shoulder_width(kp))
     fore = np.linalg.norm(kp[:, R_WRIST] - kp[:, R_ELBOW], axis=-1) / sw
     p10, p50, p98 = np.percentile(fore, [10, 50, 98])
     return float(p10), float(p50), float(p98)

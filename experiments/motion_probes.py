@@ -39,7 +39,7 @@ import torch
 
 import sdt_core.evaluation.unseen as unseen
 from sdt_core.audio.decode import load_audio
-from sdt_core.evaluation.motion import motion_stats
+from sdt_core.evaluation.motion import motion_stats, shoulder_width
 from sdt_core.formats.checkpoint import load_model
 from sdt_core.inference import generate_file
 from sdt_core.inference.window_plan import WindowConfig
@@ -67,6 +67,8 @@ class Speech:
     held: list[Path]
     tmp: Path
     work: Path
+
+
 PROBES = ("windows", "level", "voice", "pitch", "context", "length", "speaker", "path", "changes", "parts")
 
 
@@ -74,9 +76,17 @@ def _line(label: str, std: float, speed: float) -> None:
     print(f"  {label:<50} wrist std {std:5.2f} %   speed {speed:4.2f} %/frame", flush=True)
 
 
-def _measure(model: SDTModel, files: Sequence[Path], label: str) -> None:
-    f = unseen.measure_unseen(model, files, SEEDS)
+def _measure(model: SDTModel, files: Sequence[Path], label: str, windows: WindowConfig | None = None) -> None:
+    f = unseen.measure_unseen(model, files, SEEDS, windows=windows)
     _line(label, f.window_std_pct, f.speed_pct)
+
+
+def _speaker_take(audio_path: Path, seed: int) -> np.ndarray:
+    """The benchmark speaker (speaker v2) on this speech: neck-relative ``(T, 121, 2)`` points."""
+    from sdt_core.synthetic.speaker import synthesize_speaker
+
+    pose = synthesize_speaker(load_audio(audio_path), seed).pose
+    return from_openpose137(pose.transpose(0, 2, 1)).astype(np.float64)
 
 
 def _write(path: Path, audio: np.ndarray) -> Path:
@@ -85,19 +95,10 @@ def _write(path: Path, audio: np.ndarray) -> Path:
 
 
 def windows(model: SDTModel, sp: Speech) -> None:
-    original = generate_file.generate_take
-    try:
-        for window, overlap in ((360, 30), (96, 24), (64, 16)):
-            cfg = WindowConfig(window=window, overlap=overlap)
-
-            def windowed(m: SDTModel, path: Path, seed: int | None = None, cfg: WindowConfig = cfg, **kw: object):
-                return original(m, path, seed=seed, windows=cfg, **kw)
-
-            unseen.generate_take = windowed
-            _measure(model, sp.espeak, f"espeak-ng, {window}-frame windows")
-            _measure(model, sp.held[:2], f"two held-out readers, {window}-frame windows")
-    finally:
-        unseen.generate_take = original
+    for window, overlap in ((360, 30), (96, 24), (64, 16)):
+        cfg = WindowConfig(window=window, overlap=overlap)
+        _measure(model, sp.espeak, f"espeak-ng, {window}-frame windows", cfg)
+        _measure(model, sp.held[:2], f"two held-out readers, {window}-frame windows", cfg)
 
 
 def level(model: SDTModel, sp: Speech) -> None:
@@ -147,11 +148,8 @@ def length(model: SDTModel, sp: Speech) -> None:
 
 
 def speaker(model: SDTModel, sp: Speech) -> None:
-    from sdt_core.synthetic.speaker import synthesize_speaker
-
     for name, files in (("espeak-ng", sp.espeak), ("held-out readers", sp.held)):
-        takes = [from_openpose137(synthesize_speaker(load_audio(f), s).pose.transpose(0, 2, 1)).astype(np.float64)
-                 for f in files for s in SEEDS]
+        takes = [_speaker_take(f, s) for f in files for s in SEEDS]
         stats = motion_stats(takes)
         _line(f"{name}: the benchmark speaker", 100 * stats.window_std, 100 * stats.speed)
         _measure(model, files, f"{name}: the model")
@@ -159,12 +157,9 @@ def speaker(model: SDTModel, sp: Speech) -> None:
 
 
 def path(model: SDTModel, sp: Speech) -> None:
-    from sdt_core.evaluation.motion import shoulder_width
-    from sdt_core.synthetic.speaker import synthesize_speaker
-
     for k, f in enumerate(sp.espeak):
         model_take = generate_file.generate_take(model, f, seed=0).keypoints.astype(np.float64)
-        real = from_openpose137(synthesize_speaker(load_audio(f), 0).pose.transpose(0, 2, 1)).astype(np.float64)
+        real = _speaker_take(f, 0)
         parts = []
         for name, take in (("model", model_take), ("speaker", real)):
             wrist = 100 * take[:, R_WRIST] / shoulder_width([take])
@@ -176,18 +171,20 @@ def path(model: SDTModel, sp: Speech) -> None:
 def changes(model: SDTModel, sp: Speech) -> None:
     from scipy.ndimage import uniform_filter1d
 
+    pairs = []  # each file and seed: the takes of templates s and s + 100, generated once for every interval
+    for f in sp.espeak:
+        for s in SEEDS:
+            a, b = (generate_file.generate_take(model, f, seed=t).keypoints.astype(np.float64) for t in (s, s + 100))
+            n = min(len(a), len(b))
+            pairs.append((a[:n], b[:n]))
     for every in (0, 60, 45):
         takes = []
-        for f in sp.espeak:
-            for s in SEEDS:
-                a = generate_file.generate_take(model, f, seed=s).keypoints.astype(np.float64)
-                if not every:
-                    takes.append(a)
-                    continue
-                b = generate_file.generate_take(model, f, seed=s + 100).keypoints.astype(np.float64)
-                n = min(len(a), len(b))
-                w = uniform_filter1d(((np.arange(n) // every) % 2).astype(np.float64), 15, mode="nearest")
-                takes.append((1 - w)[:, None, None] * a[:n] + w[:, None, None] * b[:n])
+        for a, b in pairs:
+            if not every:
+                takes.append(a)
+                continue
+            w = uniform_filter1d(((np.arange(len(a)) // every) % 2).astype(np.float64), 15, mode="nearest")
+            takes.append((1 - w)[:, None, None] * a + w[:, None, None] * b)
         stats = motion_stats(takes)
         label = f"espeak-ng, the template changing every {every} frames" if every else "espeak-ng, one template"
         _line(label, 100 * stats.window_std, 100 * stats.speed)

@@ -21,6 +21,7 @@ import numpy as np
 from ..audio.decode import load_audio
 from ..errors import AudioError, KeypointError
 from ..inference.generate_file import generate_take
+from ..inference.window_plan import WindowConfig
 from ..keypoints import lip_opening
 from ..models.sdt import SDTModel
 from .metrics import lip_energy_correlation
@@ -62,15 +63,17 @@ class UnseenFigures:
         return asdict(self)
 
 
-def measure_unseen(model: SDTModel, speech: Sequence[str | Path], seeds: Sequence[int] = (0, 1, 2)) -> UnseenFigures:
-    """Generate a take per file and seed (the seed draws the template) and measure them together."""
+def measure_unseen(model: SDTModel, speech: Sequence[str | Path], seeds: Sequence[int] = (0, 1, 2), *,
+                   windows: WindowConfig | None = None) -> UnseenFigures:
+    """Generate a take per file and seed (the seed draws the template) and measure them together; ``windows``: the
+    generation windows (default: ``sdt generate``'s)."""
     if len(seeds) < 2:
         raise KeypointError("measuring takes needs at least two template seeds (for the diversity)")
     takes, rs, div, gaps, seconds = [], [], [], [], 0.0
     for path in speech:
         audio = load_audio(path)
         seconds += len(audio) / 16000
-        per_seed = [generate_take(model, path, seed=s).keypoints.astype(np.float64) for s in seeds]
+        per_seed = [generate_take(model, path, seed=s, windows=windows).keypoints.astype(np.float64) for s in seeds]
         n = min(len(p) for p in per_seed)
         per_seed = [p[:n] for p in per_seed]
         takes += per_seed

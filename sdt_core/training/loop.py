@@ -358,6 +358,8 @@ def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dic
 
         bar = tqdm(total=int(total_steps), initial=step, unit="step", desc=f"train {cfg.run_name}")
     share = cfg.batch_size // rt.world_size
+    # The weights optim.grad_clip clips (clip_grad_norm_ skips those without a gradient in a step).
+    clipped = [p for group in opt.param_groups for p in group["params"]]
     while epoch < cfg.epochs and step < total_steps:
         sampler.set_epoch(epoch, skip)
         batch_no = skip
@@ -378,8 +380,7 @@ def train(cfg: TrainConfig | None, *, resume: Path | None = None, overrides: dic
             opt.zero_grad(set_to_none=True)
             losses.total.backward()
             if cfg.optim.grad_clip:  # after DDP's all-reduce: every process clips the same gradient
-                params = [p for group in opt.param_groups for p in group["params"] if p.grad is not None]
-                extra_norm = {"grad_norm": float(torch.nn.utils.clip_grad_norm_(params, cfg.optim.grad_clip))}
+                extra_norm = {"grad_norm": float(torch.nn.utils.clip_grad_norm_(clipped, cfg.optim.grad_clip))}
             else:
                 extra_norm = {}
             opt.step()
