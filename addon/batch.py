@@ -87,9 +87,11 @@ def parse_args(args: list[str]) -> argparse.Namespace:
     parser.add_argument("--scene", default="", metavar="FILE.blend",
                         help="scene to start from (with the Blender binary, the .blend before --python works too)")
     parser.add_argument("--model", default="", metavar="FILE", help="gesture model (default: the bundled model)")
-    parser.add_argument("--template", default="random", metavar="SPEC",
-                        help="random (a template drawn from --seed), row:I, blend:I:J:W, vector:FILE (a 32-d "
-                             "template, .npy or text) or normal (a draw from N(0, I) with --seed) (default: random)")
+    parser.add_argument("--template", default="drift", metavar="SPEC",
+                        help="drift[:HOLD_S[:EASE_S]] (a style that shifts every ~3 s between templates drawn from "
+                             "--seed), random (one template drawn from --seed), row:I, blend:I:J:W, vector:FILE (a "
+                             "32-d template, .npy or text) or normal (a draw from N(0, I) with --seed) "
+                             "(default: drift)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the take (default: 0)")
     parser.add_argument("--fps", type=float, default=0.0, help="scene frame rate (default: the scene's)")
     parser.add_argument("--start-frame", type=int, default=1, help="frame where the speech starts (default: 1)")

@@ -146,14 +146,15 @@ def body_base(obj: bpy.types.Object, upper: str, take: bpy.types.Action) -> str 
     return top.parent.name if top is not None and top.parent is not None else None
 
 
-def fit(name: str, audio: Path = AUDIO, arm_mode: str = "AUTO") -> Fit:
-    """Bring the rig in, generate onto it, and measure the evaluated joints on every frame."""
+def fit(name: str, audio: Path = AUDIO, arm_mode: str = "AUTO", template: str = "row:0") -> Fit:
+    """Bring the rig in, generate onto it (``template``: a template spec, row 0 by default), and measure the
+    evaluated joints on every frame."""
     obj = bring_in(name)
     detection = bridge.resolve_rigmap(obj)
     clip = obj.animation_data.action if obj.animation_data is not None else None
     bpy.context.view_layer.update()
     before = {pb.name: pb.matrix.copy() for pb in obj.pose.bones}  # the pose the bake starts from
-    lifted, report, keypoints = generate(obj, audio, arm_mode=arm_mode)
+    lifted, report, keypoints = generate(obj, audio, template=template, arm_mode=arm_mode)
     chains = {side: rig_geometry.arm_chain(obj, detection, side) for side in "RL"}
     c = rig_geometry.frame_rotation(obj, detection, chains)
     result = Fit(name, obj, detection, report.targets, report, keypoints,

@@ -207,11 +207,14 @@ class GenerateTest(AddonTestCase):
         assert scene.frame_end >= START + n - 1
 
     def test_templates_differ_and_seeds_repeat(self):
-        """Two templates give different takes; the same seed gives the same take; names never collide."""
+        """Two templates give different takes; the same seed gives the same take; names never collide; a random
+        take holds one row, or drifts from row to row (the default)."""
         obj = self.load_character()
         takes = []
         runs = ({"take_mode": "TEMPLATE", "template_index": 0}, {"take_mode": "TEMPLATE", "template_index": 1},
-                {"take_mode": "RANDOM", "seed": 5}, {"take_mode": "RANDOM", "seed": 5})
+                {"take_mode": "RANDOM", "seed": 5, "style_drift": False},
+                {"take_mode": "RANDOM", "seed": 5, "style_drift": False},
+                {"take_mode": "RANDOM", "seed": 5, "style_drift": True})
         with _Captured() as cap:
             for settings in runs:
                 assert self.generate(**settings) == {"FINISHED"}
@@ -221,6 +224,7 @@ class GenerateTest(AddonTestCase):
         assert names[2].startswith("arctic_a0007 row "), names
         assert names[2].endswith(" seed 5"), names
         assert names[3] == names[2] + ".001", names  # the same take again: a new action, nothing replaced
+        assert names[4] == "arctic_a0007 drift seed 5", names
         assert [t.track.name for t in take_tracks.find_takes(obj)] == names  # each take kept on its own track
         lifted = cap.lifted
         assert np.abs(lifted[0].wrist - lifted[1].wrist).max() > 1e-3
@@ -233,6 +237,10 @@ class GenerateTest(AddonTestCase):
         assert c.keys() == d.keys()
         # the same take bakes to the same keys up to float32 noise of the visual-keying decomposition (~1e-5)
         assert max(np.abs(c[k] - d[k]).max() for k in c) < 1e-4
+        # the drift starts at the seed's row and then moves on to others
+        assert len(lifted[4].wrist) == len(lifted[2].wrist)
+        start, whole = (np.abs(lifted[4].wrist[:n] - lifted[2].wrist[:n]).max() for n in (20, None))
+        assert start < 0.5 * whole, (start, whole)
 
 
 class ErrorTest(AddonTestCase):

@@ -200,13 +200,21 @@ class StyleTest(AddonTestCase):
         obj = bpy.data.objects[ARMATURE]  # the reloaded file's
         settings.model_path = str(MODEL)
         settings.armature = obj
-        assert self.generate(take_mode="RANDOM", seed=7) == {"FINISHED"}
+        assert self.generate(take_mode="RANDOM", seed=7, style_drift=False) == {"FINISHED"}
         (take,) = takes.find_takes(obj)
         settings.take_index = take.index
         drew = take.record.template["row"]
         assert bpy.ops.sdt.take_use_style() == {"FINISHED"}
         assert (settings.take_mode, settings.template_index) == ("TEMPLATE", drew)
         assert take.track.name.endswith(f"row {drew} seed 7"), take.track.name
+        # a shifting style's seed and hold, back into the panel
+        assert self.generate(take_mode="RANDOM", seed=9, style_drift=True, drift_hold=2.0) == {"FINISHED"}
+        drifting = takes.find_takes(obj)[-1]
+        assert drifting.track.name.endswith("drift 2 seed 9"), drifting.track.name
+        settings.take_index, settings.seed, settings.drift_hold = drifting.index, 1, 3.0
+        assert bpy.ops.sdt.take_use_style() == {"FINISHED"}
+        assert (settings.take_mode, settings.style_drift, settings.seed, settings.drift_hold) == ("RANDOM", True, 9,
+                                                                                                   2.0)
 
 
 class TakeListTest(AddonTestCase):

@@ -78,6 +78,8 @@ def train_one(work: Path, variant: str, args: argparse.Namespace, steps: int) ->
     timing = json.loads(timing_path.read_text()) if timing_path.is_file() else {"wall_s": 0.0, "cpu_s": 0.0,
                                                                                  "steps": 0}
     extra = [f"--set=vae_checkpoint={work / 'runs' / 'vae' / 'vae.safetensors'}"] if variant == "sdt-vae" else []
+    if variant == "moglow" and args.moglow_grad_clip:  # the flow's recipe: clipped, as Glow-type flows are trained
+        extra.append(f"--set=optim.grad_clip={args.moglow_grad_clip}")
     while timing["steps"] < steps:
         target = min(timing["steps"] + args.chunk, steps)
         t0 = time.perf_counter()
@@ -238,6 +240,9 @@ def main() -> None:
     parser.add_argument("--disc-channels", default="64,128,256", help="Speech2Gesture's discriminator widths")
     parser.add_argument("--hidden", type=int, default=200, help="LSTM units of ABD and MoGlow")
     parser.add_argument("--flow-steps", type=int, default=12, help="MoGlow's K")
+    parser.add_argument("--moglow-grad-clip", type=float, default=1.0,
+                        help="MoGlow's bound on the gradient's global norm (optim.grad_clip; 0: off). Unclipped, "
+                        "its NLL diverged after ~140 steps at lr 3e-4; its first steps' norms are 0.35-1.6")
     parser.add_argument("--lr", type=float, default=3e-4)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--stride", type=int, default=5, help="frames between clip starts (the reference's 5)")

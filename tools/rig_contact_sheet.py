@@ -5,7 +5,8 @@
 
 Each rig of ``blender_tests/rig_fit.py`` is brought into an empty scene and generated onto with "Generate from
 audio" (the shipped default model, real speech: by default 36.8 s of a read story from the fixtures, template
-row 0), then measured frame by frame (``rig_fit.fit``). At ``--frames`` frames spread over the take it is rendered
+row 0; ``--template SPEC`` another take, e.g. ``drift``, the panel's default, from seed 0), then measured frame by
+frame (``rig_fit.fit``). At ``--frames`` frames spread over the take it is rendered
 with Workbench from the front (top row) and from its left side (bottom row), with orthographic cameras framed on
 its upper body. It prints each rig's figures: the mean upper-arm forward pitch, how far in front of the shoulders
 the hands are where the take holds them low, and how much the wrists and elbows move (cm of a person-sized
@@ -109,10 +110,10 @@ def figures_line(result) -> str:
 
 
 def render_rig(name: str, frames: int, size: int, work: Path, audio: Path,
-               arm_mode: str = "AUTO") -> tuple[list[np.ndarray], str]:
+               arm_mode: str = "AUTO", template: str = "row:0") -> tuple[list[np.ndarray], str]:
     """Front renders (top row) and side renders (bottom row) of one rig at ``frames`` frames spread over the take,
     and its figures line."""
-    result = fit(name, audio, arm_mode)
+    result = fit(name, audio, arm_mode, template)
     obj, detection = result.obj, result.detection
     scene = bpy.context.scene
     n = result.lifted.num_frames
@@ -183,6 +184,9 @@ def main() -> None:
     parser.add_argument("--only", default="", help="render only the rigs whose name contains this")
     parser.add_argument("--arm-mode", default="AUTO", choices=("AUTO", "PROPORTIONAL", "POSITIONS"),
                         help="the panel's Arms setting (POSITIONS: the depth from bone lengths, as before issue 13)")
+    parser.add_argument("--template", default="row:0", help="the take's template spec (default row:0; drift: the "
+                        "panel's default take, seed 0)")
+    parser.add_argument("--suffix", default="", help="added to each sheet's file name")
     args = parser.parse_args(argv)
     work = Path(tempfile.mkdtemp(prefix="sdt_sheet_"))
     out_dir = Path(args.out)
@@ -192,8 +196,9 @@ def main() -> None:
         for name in RIGS_UNDER_TEST:
             if args.only.lower() not in name.lower():
                 continue
-            cells, line = render_rig(name, args.frames, args.size, work, Path(args.audio), args.arm_mode)
-            suffix = "" if args.arm_mode == "AUTO" else f"_{args.arm_mode.lower()}"
+            cells, line = render_rig(name, args.frames, args.size, work, Path(args.audio), args.arm_mode,
+                                     args.template)
+            suffix = ("" if args.arm_mode == "AUTO" else f"_{args.arm_mode.lower()}") + args.suffix
             out = out_dir / f"{slug(name)}{suffix}.png"
             tmp = out.with_name(f".{out.stem}.tmp.png")
             save_png(sheet(cells, args.frames), tmp)

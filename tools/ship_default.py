@@ -5,8 +5,9 @@
 The choice is the report's (``WORK_DIR/motion_report.json``, the selection rule of ``docs/training.md``) unless
 ``--model`` names another run. Before shipping, the model is measured on unseen speech with
 :func:`sdt_core.evaluation.unseen.measure_unseen`: the held-out readers' whole recordings (``WORK_DIR/raw_heldout``)
-and sentences spoken by espeak-ng (which the project never trains on), three template seeds each. It ships only if
-it meets the product targets (:data:`TARGETS`) on both, unless ``--force``.
+and sentences spoken by espeak-ng (which the project never trains on), ten template seeds each, with the default take
+(``sdt generate``'s: a style drifting between templates) and with one template per take. It ships only if the default
+take meets the product targets (:data:`TARGETS`) on both, unless ``--force``.
 
 Writes ``sdt_core/data/default_model.safetensors``, the benchmark pose VAE used for FTD
 (``sdt_core/data/benchmark_vae.safetensors``), and ``sdt_core/data/default_model.json`` with the held-out metrics
@@ -31,7 +32,7 @@ REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "sdt_core" / "data"
 HELD_OUT = ["533", "3080", "2609", "3005"]
 PREPARE_STRIDE = 10
-SEEDS = (0, 1, 2)
+SEEDS = tuple(range(10))  # three seeds' figures vary by ±1 point of wrist std on the four espeak-ng sentences
 # Product targets on unseen speech (issue 12): (field of UnseenFigures, comparison, value).
 TARGETS = (("window_std_pct", ">=", 6.0), ("speed_pct", ">=", 2.0), ("high_share", "<=", 0.1),
            ("lip_energy_r", ">=", 0.6), ("wrist_gap_pct", ">=", 10.0))
@@ -93,16 +94,24 @@ def main() -> int:
 
     from sdt_core.evaluation.unseen import espeak_sentences, measure_unseen
     from sdt_core.formats.checkpoint import load_model
+    from sdt_core.inference.template_choice import TemplateChoice
 
     report = json.loads((args.work / "motion_report.json").read_text())
     choice = args.model or report["choice"]["model"]
     run = args.work / "runs" / choice
     model = load_model(run / f"{choice}.safetensors")
+    held_files = sorted((args.work / "raw_heldout").glob("*.wav"))
+    one = TemplateChoice("random")
     with tempfile.TemporaryDirectory(prefix="sdt_ship_") as tmp:
-        espeak = measure_unseen(model, espeak_sentences(tmp), SEEDS).as_dict()
-    held = measure_unseen(model, sorted((args.work / "raw_heldout").glob("*.wav")), SEEDS).as_dict()
+        speech = espeak_sentences(tmp)
+        espeak = measure_unseen(model, speech, SEEDS).as_dict()
+        espeak_one = measure_unseen(model, speech, SEEDS, template=one).as_dict()
+    held = measure_unseen(model, held_files, SEEDS).as_dict()
+    held_one = measure_unseen(model, held_files, SEEDS, template=one).as_dict()
     missed = [f"espeak-ng: {m}" for m in check_targets(espeak)] + [f"held-out: {m}" for m in check_targets(held)]
-    print(json.dumps({"model": choice, "espeak": espeak, "heldout_readers": held, "missed": missed}, indent=2))
+    print(json.dumps({"model": choice, "take": str(TemplateChoice()), "espeak": espeak, "heldout_readers": held,
+                      "one_template": {"espeak": espeak_one, "heldout_readers": held_one}, "missed": missed},
+                     indent=2))
     if missed and not args.force:
         print("not shipped: the product targets are missed (--force ships anyway)", file=sys.stderr)
         return 1
@@ -120,8 +129,9 @@ def main() -> int:
         "heldout": {name: r["heldout"] for name, r in report["runs"].items()},
         "dev": {name: r["dev"] for name, r in report["runs"].items() if "dev" in r},
         "reference": report["reference"],
-        "unseen": {"espeak": espeak, "heldout_readers": held, "targets": [list(t) for t in TARGETS],
-                   "missed": missed},
+        "unseen": {"take": str(TemplateChoice()), "espeak": espeak, "heldout_readers": held,
+                   "one_template": {"espeak": espeak_one, "heldout_readers": held_one},
+                   "targets": [list(t) for t in TARGETS], "missed": missed},
         "train_clips": report["train_clips"], "heldout_clips": report["heldout_clips"],
         "start": report.get("start"),  # the model the fine-tuning started from, on the same held-out clips
         "training": {"config": config, "prepare_stride": PREPARE_STRIDE, "steps": entry["steps"],

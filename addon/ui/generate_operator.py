@@ -118,7 +118,7 @@ def _template(settings, override: str) -> tuple[TemplateChoice, int | None]:
         raise SettingsError(str(exc)) from exc
     if choice.kind == "vector" and not Path(bpy.path.abspath(choice.vector_path)).is_file():
         raise SettingsError(f"template vector file not found: {choice.vector_path}")
-    return choice, settings.seed if choice.kind in ("random", "normal") else None
+    return choice, settings.seed if choice.kind in ("random", "normal", "drift") else None
 
 
 def collect_settings(context: bpy.types.Context, armature_name: str = "", template: str = "",

@@ -64,6 +64,12 @@ class SDT_PT_generate(SidebarPanel, bpy.types.Panel):
         row = box.row(align=True)
         row.prop(settings, "seed" if settings.take_mode == "RANDOM" else "template_index")
         row.operator("sdt.new_seed", text="", icon="RNDCURVE")  # the dice: a new seed, or a new row
+        if settings.take_mode == "RANDOM":
+            row = box.row(align=True)
+            row.prop(settings, "style_drift")
+            sub = row.row(align=True)
+            sub.active = settings.style_drift
+            sub.prop(settings, "drift_hold")
         if settings.take_mode == "BLEND":
             box.prop(settings, "template_b")
             box.prop(settings, "blend", slider=True)

@@ -76,10 +76,18 @@ class SDT_SceneSettings(bpy.types.PropertyGroup):
         description="Gesture model (.safetensors); empty: the preference's default, then the core's default model")
     take_mode: bpy.props.EnumProperty(
         name="Take", description="How the gesture style (template) is chosen",
-        items=[("RANDOM", "Random", "A random template drawn from the seed; the same seed gives the same take"),
+        items=[("RANDOM", "Random", "Templates drawn from the seed (one, or a shifting style); the same seed gives "
+                "the same take"),
                ("TEMPLATE", "Template", "One template of the model's table, by index"),
                ("BLEND", "Blend", "A mix of two templates")],
         default="RANDOM")
+    style_drift: bpy.props.BoolProperty(
+        name="Shifting style", default=True,
+        description="The style shifts to another template every few seconds, as a speaker's posture does (the "
+                    "templates are drawn from the seed); off: one template for the whole take")
+    drift_hold: bpy.props.FloatProperty(
+        name="Every", default=3.0, min=1.0, max=10.0, precision=1, step=50,
+        description="Mean time in seconds the shifting style holds each template (each hold varies by ±30 %)")
     seed: bpy.props.IntProperty(
         name="Seed", default=0, min=0, max=2**31 - 1,
         description="Random seed: the same seed and audio give the same take; change it for a different one")
@@ -278,11 +286,14 @@ def lift_controls(settings: SDT_SceneSettings) -> LiftControls:
 
 
 def template_choice(settings: SDT_SceneSettings) -> TemplateChoice:
-    """The panel's take as a ``TemplateChoice``: a random row, one row, or a blend of two."""
+    """The panel's take as a ``TemplateChoice``: a shifting style or a random row from the seed, one row, or a blend
+    of two."""
     from sdt_core.inference.template_choice import TemplateChoice
 
     if settings.take_mode == "TEMPLATE":
         return TemplateChoice("row", row=settings.template_index)
     if settings.take_mode == "BLEND":
         return TemplateChoice("blend", row=settings.template_index, row_b=settings.template_b, weight=settings.blend)
+    if settings.style_drift:
+        return TemplateChoice("drift", hold_s=round(float(settings.drift_hold), 3))
     return TemplateChoice("random")

@@ -81,7 +81,8 @@ class SDT_OT_new_seed(bpy.types.Operator):
 
 
 class SDT_OT_take_use_style(bpy.types.Operator):
-    """Use the selected take's style again: its template row goes into the panel (Template mode)"""
+    """Use the selected take's style again: its template row goes into the panel (Template mode), or a shifting
+    style's seed and hold (Random mode)"""
 
     bl_idname = "sdt.take_use_style"
     bl_label = "Use this take's style"
@@ -93,11 +94,18 @@ class SDT_OT_take_use_style(bpy.types.Operator):
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         found = selected_take(context)
+        settings = get_scene_settings(context.scene)
+        template = found[1].record.template if found is not None else {}
+        if str(template.get("spec", "")).partition(":")[0] == "drift" and isinstance(template.get("seed"), int):
+            # a shifting style: its seed and hold replay it (the same rows at the same times)
+            settings.take_mode, settings.style_drift, settings.seed = "RANDOM", True, template["seed"]
+            settings.drift_hold = float(template.get("hold_s", settings.drift_hold))
+            self.report({"INFO"}, f"shifting style of seed {template['seed']}, every {settings.drift_hold:g} s")
+            return {"FINISHED"}
         row = take_row(found[1].record) if found is not None else None
         if row is None:
             self.report({"ERROR"}, "this take was not made from one template row")
             return {"CANCELLED"}
-        settings = get_scene_settings(context.scene)
         settings.take_mode, settings.template_index = "TEMPLATE", row
         self.report({"INFO"}, f"template row {row}")
         return {"FINISHED"}

@@ -29,12 +29,15 @@ if TYPE_CHECKING:
 
 
 def take_action_name(audio: str, choice: TemplateChoice, template_info: dict) -> str:
-    """The audio and the take: ``talk row 12``, ``talk row 3 seed 7`` (a random row), ``talk normal seed 2``.
+    """The audio and the take: ``talk row 12``, ``talk row 3 seed 7`` (a random row), ``talk drift seed 5``,
+    ``talk normal seed 2``.
 
     ``template_info`` is the take's record of its template (the row a random choice drew, the seed).
     """
     if choice.kind == "random":
         label = f"row {template_info.get('row')} seed {template_info.get('seed')}"
+    elif choice.kind == "drift":
+        label = f"{choice} seed {template_info.get('seed')}"
     elif choice.kind == "normal":
         label = f"normal seed {template_info.get('seed')}"
     elif choice.kind == "vector":

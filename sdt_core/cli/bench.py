@@ -171,6 +171,15 @@ def run_benchmark(model_path: str | None = None, seconds: float = 60.0, long_min
             runs.append(time.perf_counter() - t)
         e2e = statistics.median(runs)
         figures.update(speech_s=seconds, frames=take.num_frames, end_to_end_s=e2e, realtime_factor=seconds / e2e)
+        if model.num_templates > 1:  # the default take: each row's stretch generated with its own context
+            drifting = []
+            for _ in range(3):
+                t = time.perf_counter()
+                save_take(generate_take(model, speech, template=TemplateChoice("drift"), seed=0), take_path)
+                drifting.append(time.perf_counter() - t)
+            figures.update(drift_end_to_end_s=statistics.median(drifting),
+                           drift_realtime_factor=seconds / statistics.median(drifting),
+                           drift_cost_ratio=statistics.median(drifting) / e2e)
 
         # The generator alone on one window of the length the speed test used, and its conv FLOPs.
         frames = window_length(take.num_frames, WindowConfig())

@@ -21,6 +21,7 @@ import numpy as np
 from ..audio.decode import load_audio
 from ..errors import AudioError, KeypointError
 from ..inference.generate_file import generate_take
+from ..inference.template_choice import TemplateChoice
 from ..inference.window_plan import WindowConfig
 from ..keypoints import lip_opening
 from ..models.sdt import SDTModel
@@ -64,16 +65,18 @@ class UnseenFigures:
 
 
 def measure_unseen(model: SDTModel, speech: Sequence[str | Path], seeds: Sequence[int] = (0, 1, 2), *,
-                   windows: WindowConfig | None = None) -> UnseenFigures:
+                   windows: WindowConfig | None = None, template: TemplateChoice | None = None) -> UnseenFigures:
     """Generate a take per file and seed (the seed draws the template) and measure them together; ``windows``: the
-    generation windows (default: ``sdt generate``'s)."""
+    generation windows (default: ``sdt generate``'s); ``template``: how each seed chooses its template (default:
+    ``sdt generate``'s)."""
     if len(seeds) < 2:
         raise KeypointError("measuring takes needs at least two template seeds (for the diversity)")
     takes, rs, div, gaps, seconds = [], [], [], [], 0.0
     for path in speech:
         audio = load_audio(path)
         seconds += len(audio) / 16000
-        per_seed = [generate_take(model, path, seed=s, windows=windows).keypoints.astype(np.float64) for s in seeds]
+        per_seed = [generate_take(model, path, seed=s, windows=windows, template=template).keypoints.astype(np.float64)
+                    for s in seeds]
         n = min(len(p) for p in per_seed)
         per_seed = [p[:n] for p in per_seed]
         takes += per_seed

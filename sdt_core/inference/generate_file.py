@@ -101,7 +101,7 @@ def generate_take(model: SDTModel, audio_path: str | Path, *, template: Template
     choice = template or TemplateChoice()
     table = model.template_table().numpy() if model.templates is not None else None
     resolved = resolve_template(choice, table, model.template_dim, seed)
-    noise, description = None, resolved.description
+    noise, description = None, resolved.record(info.duration)
     if temperature is not None and not (is_stochastic(model) and temperature > 0):
         raise ConfigError(f"temperature {temperature}: it must be positive and applies only to a stochastic model "
                           f"(moglow); model {model.config.name!r} is of family {model.config.family!r}")
@@ -113,8 +113,9 @@ def generate_take(model: SDTModel, audio_path: str | Path, *, template: Template
     total = int(info.duration * rates.fps)
     report = (lambda done: progress(min(done, total), total)) if progress else None
     expected = round(info.frames * rates.sample_rate / info.sample_rate)
-    normalised = generate_normalised(model, stream_probed(info, sample_rate=rates.sample_rate), resolved.vector,
-                                     expected_samples=expected, windows=windows, progress=report, noise=noise)
+    normalised = generate_normalised(model, stream_probed(info, sample_rate=rates.sample_rate),
+                                     resolved.plan, expected_samples=expected, windows=windows,
+                                     progress=report, noise=noise)
     keypoints = model.to_pixels(normalised)  # (F, 121, 2)
     check_generated(keypoints, model.speaker, model.config.name)
     if progress:

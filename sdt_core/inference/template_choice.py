@@ -1,7 +1,10 @@
-"""Choosing the template of a take: a table row, a seeded random row, a blend of two rows, a vector, or N(0, I).
+"""Choosing the template of a take: a table row, a seeded random row, a blend of two rows, a vector, N(0, I), or
+a style that drifts from row to row within the take.
 
 Written as a small spec string on the command line and in files:
-``random`` | ``row:3`` | ``blend:2:5:0.25`` | ``vector:style.npy`` | ``normal``.
+``random`` | ``row:3`` | ``blend:2:5:0.25`` | ``vector:style.npy`` | ``normal`` | ``drift`` | ``drift:HOLD[:EASE]``
+(a drift holds each row ~HOLD seconds, 3 by default, and fades to the next over EASE seconds, 1 by default;
+see :mod:`.template_drift`).
 """
 
 from __future__ import annotations
@@ -13,27 +16,33 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import TemplateError
+from .template_drift import DEFAULT_EASE_S, DEFAULT_HOLD_S, TemplateDrift, check_drift
 
-Kind = Literal["random", "row", "blend", "vector", "normal"]
-KINDS: tuple[str, ...] = ("random", "row", "blend", "vector", "normal")
+Kind = Literal["random", "row", "blend", "vector", "normal", "drift"]
+KINDS: tuple[str, ...] = ("random", "row", "blend", "vector", "normal", "drift")
 
 
 @dataclass(frozen=True)
 class TemplateChoice:
-    """How to pick the template. ``weight`` is the share of ``row_b`` in a blend: (1 − w)·row + w·row_b."""
+    """How to pick the template; the default is a drift that starts at the seed's random row.
 
-    kind: Kind = "random"
+    ``weight`` is the share of ``row_b`` in a blend: (1 − w)·row + w·row_b; ``hold_s`` and ``ease_s``: a drift's
+    mean hold per row and its cross-fade, in seconds."""
+
+    kind: Kind = "drift"
     row: int | None = None
     row_b: int | None = None
     weight: float = 0.5
     vector_path: str | None = None
+    hold_s: float = DEFAULT_HOLD_S
+    ease_s: float = DEFAULT_EASE_S
 
     @classmethod
     def parse(cls, spec: str) -> TemplateChoice:
-        """Parse ``random``, ``row:I``, ``blend:I:J:W``, ``vector:FILE`` or ``normal``."""
+        """Parse ``random``, ``row:I``, ``blend:I:J:W``, ``vector:FILE``, ``normal`` or ``drift[:HOLD[:EASE]]``."""
         kind, _, rest = spec.strip().partition(":")
         try:
-            if kind in ("random", "normal") and not rest:
+            if kind in ("random", "normal", "drift") and not rest:
                 return cls(kind)  # type: ignore[arg-type]
             if kind == "row":
                 return cls("row", row=int(rest))
@@ -42,10 +51,15 @@ class TemplateChoice:
                 return cls("blend", row=int(i), row_b=int(j), weight=float(w))
             if kind == "vector" and rest:
                 return cls("vector", vector_path=rest)
+            if kind == "drift":
+                hold, _, ease = rest.partition(":")
+                choice = cls("drift", hold_s=float(hold), ease_s=float(ease) if ease else DEFAULT_EASE_S)
+                check_drift(choice.hold_s, choice.ease_s)
+                return choice
         except ValueError:
             pass
         raise TemplateError(f"bad template spec {spec!r}; expected one of: random, row:I, blend:I:J:W (0<=W<=1), "
-                            "vector:FILE (.npy or text), normal")
+                            "vector:FILE (.npy or text), normal, drift[:HOLD_S[:EASE_S]]")
 
     def __str__(self) -> str:
         if self.kind == "row":
@@ -54,15 +68,29 @@ class TemplateChoice:
             return f"blend:{self.row}:{self.row_b}:{self.weight:g}"
         if self.kind == "vector":
             return f"vector:{self.vector_path}"
+        if self.kind == "drift" and (self.hold_s, self.ease_s) != (DEFAULT_HOLD_S, DEFAULT_EASE_S):
+            ease = f":{self.ease_s:g}" if self.ease_s != DEFAULT_EASE_S else ""
+            return f"drift:{self.hold_s:g}{ease}"
         return self.kind
 
 
 @dataclass(frozen=True)
 class ResolvedTemplate:
-    """The vector used for a take, and how it was obtained (kept in the take file)."""
+    """The vector used for a take, and how it was obtained (kept in the take file). A drifting take's vector is
+    its first row; ``drift`` gives the rest."""
 
     vector: np.ndarray | None  # (C,) float32; None for a model without template input
     description: dict[str, Any]
+    drift: TemplateDrift | None = None
+
+    @property
+    def plan(self) -> np.ndarray | TemplateDrift | None:
+        """What the generation windows take (``window_plan.generate_windows``): the drift, or else the vector."""
+        return self.drift if self.drift is not None else self.vector
+
+    def record(self, seconds: float) -> dict[str, Any]:
+        """:attr:`description`, with a drift's rows and change times over a take of ``seconds``."""
+        return {**self.description, **self.drift.describe(seconds)} if self.drift is not None else self.description
 
 
 def _check_row(row: int | None, table: np.ndarray) -> int:
@@ -105,6 +133,11 @@ def resolve_template(choice: TemplateChoice, table: np.ndarray | None, dim: int,
         raise TemplateError(f"template {choice} needs the model's template table, and this model has none; "
                             "use 'normal' or 'vector:FILE'")
     table = np.asarray(table, np.float32)
+    if choice.kind == "drift" and table.shape[0] == 1:  # nothing to drift to
+        return ResolvedTemplate(table[0].copy(), {**desc, "row": 0, "note": "a table of one row: no drift"})
+    if choice.kind == "drift":
+        drift = TemplateDrift(table, seed, choice.hold_s, choice.ease_s)
+        return ResolvedTemplate(table[drift.rows[0]].copy(), desc, drift)
     if choice.kind == "random":
         row = int(rng.integers(table.shape[0]))
         return ResolvedTemplate(table[row].copy(), {**desc, "row": row})

@@ -20,12 +20,15 @@ import numpy as np
 
 from ..audio.rate import SAMPLE_RATE
 from ..models.config import AudioConfig
+from .template_drift import HOLD_JITTER, TemplateDrift
 
 REFERENCE_FPS = AudioConfig().fps  # 15: the default frame rate where no model is at hand
 MIN_WINDOW_FRAMES = 64  # shorter audio is padded with silence to one training-clip length, then cropped
+DRIFT_CONTEXT_S = 2.0  # audio a drifting take's stretch sees past each of its ends
 
 ProgressFn = Callable[[int], None]  # called with the number of frames finished so far
-InferFn = Callable[[np.ndarray, int], np.ndarray]  # (samples (N,), frames) -> raw output (frames, 2K)
+# (samples (N,), frames, template (C,) or None) -> raw output (frames, 2K)
+InferFn = Callable[[np.ndarray, int, "np.ndarray | None"], np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -137,14 +140,17 @@ class _Blender:
         return np.concatenate(parts) if parts else np.zeros((0, 0), np.float32)
 
 
-def run_padded(infer: InferFn, wave: np.ndarray, frames: int, fps: int = REFERENCE_FPS,
-               sample_rate: int = SAMPLE_RATE) -> np.ndarray:
-    """``infer`` on one window; a window under :data:`MIN_WINDOW_FRAMES` is padded with silence, then cropped."""
+def run_padded(infer: InferFn, wave: np.ndarray, frames: int, template: np.ndarray | None,
+               fps: int = REFERENCE_FPS, sample_rate: int = SAMPLE_RATE) -> np.ndarray:
+    """``infer`` on one window with ``template``; a window under :data:`MIN_WINDOW_FRAMES` is padded with silence,
+    then cropped."""
+    if wave.size < frame_to_sample(frames, fps, sample_rate) - sample_rate // fps:
+        raise AssertionError(f"a window of {frames} frames got {wave.size} samples: the plan read past its audio")
     padded = frames
     if frames < MIN_WINDOW_FRAMES:
         padded = MIN_WINDOW_FRAMES
         wave = np.concatenate([wave, np.zeros(frame_to_sample(padded, fps, sample_rate) - wave.size, np.float32)])
-    return infer(np.ascontiguousarray(wave), padded)[:frames]  # (frames, 2K)
+    return infer(np.ascontiguousarray(wave), padded, template)[:frames]  # (frames, 2K)
 
 
 def window_length(total_frames: int, cfg: WindowConfig) -> int:
@@ -159,19 +165,24 @@ def window_length(total_frames: int, cfg: WindowConfig) -> int:
 
 
 def generate_windows(infer: InferFn, blocks: Iterable[np.ndarray], *, fps: int, expected_samples: int,
-                     windows: WindowConfig | None = None, progress: ProgressFn | None = None,
-                     sample_rate: int = SAMPLE_RATE) -> np.ndarray:
+                     template: np.ndarray | TemplateDrift | None = None, windows: WindowConfig | None = None,
+                     progress: ProgressFn | None = None, sample_rate: int = SAMPLE_RATE) -> np.ndarray:
     """Stream of mono blocks at ``sample_rate`` -> the blended raw output ``(F, 2K)`` of ``infer`` over every
     window (``fps`` and ``sample_rate``: the model's).
 
     Args:
-        infer: one window's samples and frame count -> its raw output ``(frames, 2K)`` (see :func:`run_padded`).
+        infer: one window's samples, frame count and template -> its raw output ``(frames, 2K)`` (see
+            :func:`run_padded`).
         expected_samples: the stream's length as probed from the file. It sets the window length; the
             stream itself decides how many windows run, and the last one is placed flush with its true end.
             (An estimate within one window that turns out long is generated as one window.)
+        template: the take's template vector (None for a model without one), or a drifting style
+            (:func:`generate_drifting`).
 
     Audio that fits one window goes through ``infer`` whole, exactly as the reference's demo does.
     """
+    if isinstance(template, TemplateDrift):
+        return generate_drifting(infer, blocks, template, fps=fps, progress=progress, sample_rate=sample_rate)
     windows = windows or WindowConfig()
     planned = frames_in(expected_samples, fps, sample_rate)
     length = window_length(planned, windows)
@@ -180,7 +191,7 @@ def generate_windows(infer: InferFn, blocks: Iterable[np.ndarray], *, fps: int, 
 
     def run(start: int, frames: int) -> None:
         lo, hi = frame_to_sample(start, fps, sample_rate), frame_to_sample(start + frames, fps, sample_rate)
-        blend.add(start, run_padded(infer, buf.take(lo, hi), frames, fps, sample_rate))
+        blend.add(start, run_padded(infer, buf.take(lo, hi), frames, template, fps, sample_rate))
         buf.drop_before(lo)
         if progress:
             progress(blend.finished)
@@ -195,10 +206,66 @@ def generate_windows(infer: InferFn, blocks: Iterable[np.ndarray], *, fps: int, 
     if total == 0:
         raise ValueError("the audio is shorter than one keypoint frame")
     if blend.tail is None:  # one window holds it all: the whole audio at once, as the reference's demo does
-        blend.add(0, run_padded(infer, buf.take(0, buf.end), total, fps, sample_rate))
+        blend.add(0, run_padded(infer, buf.take(0, buf.end), total, template, fps, sample_rate))
     elif blend.tail_start + len(blend.tail) < total:  # the last window, flush with the end
         start = max(total - length, blend.tail_start + 1)
         run(start, total - start)
     if progress:
         progress(total)
     return blend.result()  # (F, 2K)
+
+
+def _widen(lo: int, hi: int, total: int | None, length: int) -> tuple[int, int]:
+    """``[lo, hi)`` (within ``[0, total)``) grown to at least ``length`` frames, evenly on both sides as far as
+    ``[0, total)`` allows: ``lo`` moves back by less than ``length``."""
+    grow = max(0, length - (hi - lo))
+    lo = max(0, lo - grow // 2)
+    hi = max(hi, lo + length)
+    if total is not None and hi > total:
+        lo, hi = max(0, lo - (hi - total)), total
+    return lo, hi
+
+
+def generate_drifting(infer: InferFn, blocks: Iterable[np.ndarray], drift: TemplateDrift, *, fps: int,
+                      progress: ProgressFn | None = None, sample_rate: int = SAMPLE_RATE) -> np.ndarray:
+    """A drifting take: each of ``drift``'s rows generated with a fixed template over its own stretch, the
+    stretches cross-faded into each other (raised cosine over the drift's ease, at least one frame).
+
+    Each stretch runs as one window reaching :data:`DRIFT_CONTEXT_S` seconds past both of its ends (at least
+    :data:`MIN_WINDOW_FRAMES`), so every row's gestures come out as strong as in a take of that row alone: a
+    template track fed to one window would be averaged over the network's wide receptive field instead.
+    """
+    context = round(DRIFT_CONTEXT_S * fps)
+    ease = max(1, round(drift.ease_s * fps))
+    half = ease // 2
+    # Every stretch's window has one length (the longest stretch's, with its context): the torch path then plans
+    # its kernels once, where windows of varying length made it plan them anew for each (12x slower for 60 s).
+    length = max(MIN_WINDOW_FRAMES, math.ceil(drift.hold_s * (1 + HOLD_JITTER) * fps) + ease + 2 * context + 2)
+    buf, blend = _SampleBuffer(blocks), _Blender()
+    total: int | None = None
+    seg_start, k = 0, 0  # frame where row k takes over (before its fade in), and k
+    while total is None or seg_start < total:
+        change = drift.change_frame(k, fps)  # row k + 1 takes over here
+        seg_end = change - half + ease  # row k is used until its fade out ends
+        lo, hi = (max(0, seg_start - half - context) if k else 0), seg_end + context
+        if total is None:
+            lo, hi = _widen(lo, hi, None, length)
+            if not buf.fill_to(frame_to_sample(hi, fps, sample_rate) + 1):  # the stream ends within this window
+                total = frames_in(buf.end, fps, sample_rate)
+                if total == 0:
+                    raise ValueError("the audio is shorter than one keypoint frame")
+        if total is not None:
+            lo, hi = _widen(lo, min(hi, total), total, length)
+        out = run_padded(infer, buf.take(frame_to_sample(lo, fps, sample_rate), frame_to_sample(hi, fps,
+                         sample_rate)), hi - lo, drift.row_vector(k), fps, sample_rate)
+        first = max(0, seg_start - half) if k else 0
+        last = min(seg_end, hi)
+        blend.add(first, out[first - lo:last - lo])
+        # The next stretch's window starts at change - half - context, or up to one window length earlier.
+        buf.drop_before(frame_to_sample(max(0, change - half - context - length), fps, sample_rate))
+        if progress:
+            progress(blend.finished)
+        seg_start, k = change, k + 1
+    if progress:
+        progress(total)
+    return blend.result()[:total]  # (F, 2K)

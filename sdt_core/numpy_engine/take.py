@@ -11,7 +11,8 @@ import numpy as np
 from ..formats.take_file import Take
 from ..inference.keypoint_check import check_generated
 from ..inference.template_choice import TemplateChoice, resolve_template
-from ..inference.window_plan import WindowConfig, generate_windows, run_padded
+from ..inference.template_drift import TemplateDrift
+from ..inference.window_plan import WindowConfig, generate_windows
 from .model import NumpyModel
 from .speech import SAMPLE_RATE, Backend, Speech, audio_sha256, read_speech
 
@@ -23,21 +24,22 @@ def new_seed() -> int:
     return secrets.randbelow(2**31)
 
 
-def generate_normalised(model: NumpyModel, samples: np.ndarray, template: np.ndarray | None, *,
+def generate_normalised(model: NumpyModel, samples: np.ndarray, template: np.ndarray | TemplateDrift | None, *,
                         expected_samples: int | None = None, windows: WindowConfig | None = None,
                         progress: Callable[[int], None] | None = None) -> np.ndarray:
     """16 kHz mono samples -> normalised hierarchical keypoints ``(F, 2, K)``, window by window as the core.
 
+    ``template``: one ``(C,)`` vector, or a drifting style (``ResolvedTemplate.plan``).
     ``expected_samples`` plans the windows as the torch path does from the file's header (default: the samples
     themselves; see ``window_plan.generate_windows``).
     """
     fps = model.config.audio.fps
 
-    def infer(wave: np.ndarray, frames: int) -> np.ndarray:
-        return model.generator.forward_raw(model.mel(wave), frames, template)  # (frames, 2K)
+    def infer(wave: np.ndarray, frames: int, vector: np.ndarray | None) -> np.ndarray:
+        return model.generator.forward_raw(model.mel(wave), frames, vector)  # (frames, 2K)
 
-    raw = generate_windows(lambda wave, frames: run_padded(infer, wave, frames, fps), [samples], fps=fps,
-                           expected_samples=samples.size if expected_samples is None else expected_samples,
+    expected = samples.size if expected_samples is None else expected_samples
+    raw = generate_windows(infer, [samples], fps=fps, expected_samples=expected, template=template,
                            windows=windows, progress=progress)  # (F, 2K)
     return raw.reshape(raw.shape[0], 2, -1)
 
@@ -66,7 +68,7 @@ def generate_take(model: NumpyModel, audio_path: str | Path, *, template: Templa
     total = int(speech.duration * fps)
     report = (lambda done: progress(min(done, total), total)) if progress else None
     expected = round(speech.frames * SAMPLE_RATE / speech.sample_rate)  # the torch path's window plan
-    normalised = generate_normalised(model, speech.samples, resolved.vector, expected_samples=expected,
+    normalised = generate_normalised(model, speech.samples, resolved.plan, expected_samples=expected,
                                      windows=windows, progress=report)
     keypoints = model.to_pixels(normalised)  # (F, 121, 2)
     check_generated(keypoints, model.speaker, model.config.name)
@@ -74,7 +76,7 @@ def generate_take(model: NumpyModel, audio_path: str | Path, *, template: Templa
         progress(total, total)
     return Take(keypoints=keypoints, fps=float(fps),
                 template=resolved.vector if resolved.vector is not None else np.zeros(0, np.float32),
-                template_info=resolved.description, model_id=model_id or model.config.name,
+                template_info=resolved.record(speech.duration), model_id=model_id or model.config.name,
                 audio_sha256=audio_sha256(audio_path), audio_name=audio_path.name, duration=speech.duration)
 
 

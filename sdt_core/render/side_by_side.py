@@ -31,7 +31,7 @@ def template_label(take: Take) -> str:
     info = take.template_info or {}
     spec = str(info.get("spec", "?"))
     label = f"random -> row {info['row']}" if spec == "random" and "row" in info else spec
-    if spec in ("random", "normal") and info.get("seed") is not None:
+    if spec.partition(":")[0] in ("random", "normal", "drift") and info.get("seed") is not None:
         label += f" (seed {info['seed']})"
     return label
 

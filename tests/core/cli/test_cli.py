@@ -27,7 +27,8 @@ def test_generate_writes_a_documented_take(tmp_path, capsys, reference_model_fil
     take = load_take(out)
     assert take.keypoints.shape == (180, 121, 2) and summary["frames"] == 180
     assert take.fps == 15.0 and take.layout == "sdt-121" and take.template.shape == (32,)
-    assert take.template_info["seed"] == 5 and "row" in take.template_info
+    assert take.template_info["seed"] == 5 and take.template_info["spec"] == "drift"  # the default take
+    assert take.template_info["rows"][0] in range(8) and len(take.template_info["rows"]) >= 3
     assert take.audio_sha256 == "8887f749dd6706cad6409f3e1f62656de824bb2b13649c57c9a9e3b085f50724"
     assert take.model_id.startswith("sdt_bp_random-")
     # pixels at the reference's scale: shoulders ~316 px apart on average, neck at the origin

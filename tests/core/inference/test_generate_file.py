@@ -37,7 +37,9 @@ def test_generate_file_is_load_generate_and_save(tmp_path):
 def test_json_by_format_or_suffix(tmp_path):
     made = generate_file(ARCTIC, tmp_path / "take.json", seed=1)
     assert made.path.read_text().startswith("{")
-    assert load_take(made.path).template_info == {"spec": "random", "seed": 1, "row": made.take.template_info["row"]}
+    info = made.take.template_info  # the default take drifts: its rows and changes are kept
+    assert load_take(made.path).template_info == {"spec": "drift", "seed": 1, "rows": info["rows"],
+                                                  "changes_s": info["changes_s"], "hold_s": 3.0, "ease_s": 1.0}
 
 
 def test_the_cache_loads_and_hashes_a_model_file_once_while_it_is_unchanged(tmp_path):

@@ -7,7 +7,8 @@ from sdt_core.inference.template_choice import TemplateChoice, resolve_template
 TABLE = np.arange(8 * 4, dtype=np.float32).reshape(8, 4)
 
 
-@pytest.mark.parametrize("spec", ["random", "normal", "row:3", "blend:1:6:0.25", "vector:x.npy"])
+@pytest.mark.parametrize("spec", ["random", "normal", "row:3", "blend:1:6:0.25", "vector:x.npy", "drift",
+                                  "drift:4:0.5"])
 def test_specs_round_trip(spec):
     """A template spec parses and prints back the same."""
     assert str(TemplateChoice.parse(spec)) == spec
@@ -37,10 +38,10 @@ def test_each_kind_resolves_to_the_right_vector(tmp_path):
 
 def test_random_row_is_seeded_and_recorded():
     """A random row depends only on the seed, is recorded in the description, and varies across seeds."""
-    rows = {resolve_template(TemplateChoice(), TABLE, 4, seed).description["row"] for seed in range(40)}
+    rows = {resolve_template(TemplateChoice("random"), TABLE, 4, seed).description["row"] for seed in range(40)}
     assert len(rows) > 4
-    a = resolve_template(TemplateChoice(), TABLE, 4, 11)
-    b = resolve_template(TemplateChoice(), TABLE, 4, 11)
+    a = resolve_template(TemplateChoice("random"), TABLE, 4, 11)
+    b = resolve_template(TemplateChoice("random"), TABLE, 4, 11)
     assert a.description == b.description
     np.testing.assert_array_equal(a.vector, TABLE[a.description["row"]])
 

@@ -10,7 +10,7 @@ from sdt_core.audio.decode import load_audio
 from sdt_core.inference.windows import (
     MIN_WINDOW_FRAMES,
     WindowConfig,
-    _run_window,
+    _window_infer,
     frame_to_sample,
     frames_in,
     generate_normalised,
@@ -100,11 +100,11 @@ def test_window_seams_are_invisible(reference_model):
     assert motion[edges].mean() <= 1.5 * ordinary.mean()
 
     # The same windows butted together without blending show a jump: the test can see seams.
-    template = reference_model.template_table()[:1]
-    code = template.clone()
+    row = reference_model.template_table()[0].numpy()
+    infer = _window_infer(reference_model, None)
     s0, s1 = starts[0], starts[1]
-    first = _run_window(reference_model, wave[frame_to_sample(s0) : frame_to_sample(s0 + length)], length, code)
-    second = _run_window(reference_model, wave[frame_to_sample(s1) : frame_to_sample(s1 + length)], length, code)
+    first = infer(wave[frame_to_sample(s0) : frame_to_sample(s0 + length)], length, row)
+    second = infer(wave[frame_to_sample(s1) : frame_to_sample(s1 + length)], length, row)
     cut = s1 + windows.overlap // 2
     hard = np.concatenate([first[: cut - s0], second[cut - s1 :]])
     jump = np.abs(hard[cut - s0] - hard[cut - s0 - 1]).mean()

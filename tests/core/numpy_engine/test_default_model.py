@@ -48,6 +48,18 @@ def test_same_take_as_torch(models, name):
         assert getattr(ours, field) == getattr(theirs, field), field
 
 
+def test_same_drifting_take_as_torch(models):
+    """A drifting take (each row's stretch generated on its own and faded into the next): the same rows, change
+    times and keypoints within 1e-4 through both engines, on 50 s of speech."""
+    torch_model, engine = models
+    name = "librispeech/librispeech_test-other/1688/1688-142285-0000.flac"
+    choice = TemplateChoice.parse("drift:2.5")
+    ours = numpy_engine.generate_take(engine, SPEECH / name, template=choice, seed=4, audio_backend="soundfile")
+    theirs = generate_take(torch_model, SPEECH / name, template=choice, seed=4)
+    assert ours.template_info == theirs.template_info and len(theirs.template_info["rows"]) >= 3
+    assert _rel(ours.keypoints, theirs.keypoints) < 1e-4
+
+
 def test_long_speech_blends_the_same_windows(models):
     """50 s of LibriSpeech (3 windows of the default plan) and a tight plan of 6 windows: the same blend."""
     torch_model, engine = models

@@ -56,7 +56,7 @@ def test_request_kinds_and_defaults(tmp_path):
     assert parse_request({"task": "generate", "audio": "a.wav", "output": "t.npz", "seed": 3}, "r").seed == 3
     assert parse_request({"task": "write_usd", "scene": "s.npz", "output": "o.usd"}, "r") == UsdRequest("s.npz",
                                                                                                        "o.usd")
-    assert GenerateRequest("a.wav", "t.npz").template == TemplateChoice("random")
+    assert GenerateRequest("a.wav", "t.npz").template == TemplateChoice("drift")  # sdt generate's default take
 
 
 @pytest.mark.parametrize(("data", "message"), [
