@@ -177,7 +177,7 @@ def generate_windows(infer: InferFn, blocks: Iterable[np.ndarray], *, fps: int, 
             stream itself decides how many windows run, and the last one is placed flush with its true end.
             (An estimate within one window that turns out long is generated as one window.)
         template: the take's template vector (None for a model without one), or a drifting style
-            (:func:`generate_drifting`).
+            (:func:`generate_drifting`, whose windows follow its stretches: ``windows`` does not apply to it).
 
     Audio that fits one window goes through ``infer`` whole, exactly as the reference's demo does.
     """
@@ -231,15 +231,17 @@ def generate_drifting(infer: InferFn, blocks: Iterable[np.ndarray], drift: Templ
     """A drifting take: each of ``drift``'s rows generated with a fixed template over its own stretch, the
     stretches cross-faded into each other (raised cosine over the drift's ease, at least one frame).
 
-    Each stretch runs as one window reaching :data:`DRIFT_CONTEXT_S` seconds past both of its ends (at least
-    :data:`MIN_WINDOW_FRAMES`), so every row's gestures come out as strong as in a take of that row alone: a
-    template track fed to one window would be averaged over the network's wide receptive field instead.
+    Each stretch runs as one window reaching at least :data:`DRIFT_CONTEXT_S` seconds past both of its ends, so
+    every row's gestures come out as strong as in a take of that row alone: a template track fed to one window
+    would be averaged over the network's wide receptive field instead. Every window has the same length (the
+    longest stretch's with its context; less only where the audio is shorter), so ``WindowConfig`` does not apply.
     """
     context = round(DRIFT_CONTEXT_S * fps)
     ease = max(1, round(drift.ease_s * fps))
     half = ease // 2
     # Every stretch's window has one length (the longest stretch's, with its context): the torch path then plans
     # its kernels once, where windows of varying length made it plan them anew for each (12x slower for 60 s).
+    # (+ 2 frames: the change times are rounded to frames)
     length = max(MIN_WINDOW_FRAMES, math.ceil(drift.hold_s * (1 + HOLD_JITTER) * fps) + ease + 2 * context + 2)
     buf, blend = _SampleBuffer(blocks), _Blender()
     total: int | None = None
