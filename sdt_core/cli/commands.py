@@ -179,7 +179,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from ..evaluation.report import EvalSettings, run_evaluation
 
     settings = EvalSettings(seed=args.seed, diversity_samples=args.diversity_samples,
-                            beats=BeatConfig(order=args.bc_order, threshold=args.bc_threshold, sigma_s=args.bc_sigma))
+                            beats=BeatConfig(order=args.bc_order, threshold=args.bc_threshold, sigma_s=args.bc_sigma),
+                            temperature=args.temperature)
     run_evaluation(args.checkpoints, args.data, args.speaker, args.vae, out_dir=args.out, settings=settings)
     return 0
 
@@ -354,6 +355,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("-s", "--seed", type=int, default=0, help="seed of the random template draws (default 0)")
     e.add_argument("--diversity-samples", type=int, default=5,
                    help="templates per clip for the diversity measure (default 5; 1 skips it)")
+    e.add_argument("--temperature", type=float, help="sampling temperature of the stochastic models (MoGlow) "
+                   "(default: each model's own; the others ignore it)")
     e.add_argument("--bc-order", type=int, default=3, help="beat consistency: local-minimum order in frames (3)")
     e.add_argument("--bc-threshold", type=float, default=0.3,
                    help="beat consistency: minimum normalised speed of a motion beat (0.3)")

@@ -24,6 +24,7 @@ import csv
 import dataclasses
 import io
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -31,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
-from ..errors import CheckpointError
+from ..errors import CheckpointError, ConfigError
 from ..formats.atomic import atomic_write
 from ..formats.checkpoint import load_model
 from ..keypoints import SpeakerStats, coords_to_points, points_to_coords
@@ -51,12 +52,18 @@ NAN = float("nan")
 @dataclass(frozen=True)
 class EvalSettings:
     """How ``sdt evaluate`` samples: the seed of the template draws, the batch size, the number of templates per
-    clip for the diversity measure (1 skips it) and the beat-consistency parameters."""
+    clip for the diversity measure (1 skips it), the beat-consistency parameters, and a stochastic model's
+    sampling temperature (None: the model's own; a deterministic model ignores it)."""
 
     seed: int = 0
     batch_size: int = 32
     diversity_samples: int = 5
     beats: BeatConfig = dataclasses.field(default_factory=BeatConfig)
+    temperature: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.temperature is not None and not (math.isfinite(self.temperature) and self.temperature > 0):
+            raise ConfigError(f"the sampling temperature must be a positive number, got {self.temperature}")
 
 
 @dataclass
@@ -174,7 +181,8 @@ def _draw_templates(model: SDTModel, count: int, g: torch.Generator) -> torch.Te
 
 @torch.no_grad()
 def _generate_all(model: SDTModel, dev: ClipDataset | JoinedClips, g: torch.Generator, batch_size: int,
-                  vae: SDTModel | None = None) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+                  vae: SDTModel | None = None, temperature: float | None = None,
+                  ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
     """Every clip of ``dev`` generated once with templates drawn from ``g``: final pixels ``(N, 64, 121, 2)`` and,
     with a ``vae``, the pose-encoder means of generated and real clips."""
     preds, mu_pred, mu_gt = [], [], []
@@ -183,7 +191,7 @@ def _generate_all(model: SDTModel, dev: ClipDataset | JoinedClips, g: torch.Gene
         audio = torch.stack([it["audio"] for it in items])
         template = _draw_templates(model, audio.shape[0], g)
         pred = model.require_generator()(model.mel(audio), template, num_frames=CLIP_FRAMES,
-                               **generator_kwargs(model, generator=g))  # MoGlow's noise: from the seed too
+                               **generator_kwargs(model, generator=g, temperature=temperature))  # MoGlow's noise
         px, pred_ds = _to_dataset_space(model, pred, dev.stats)
         preds.append(px)
         if vae is not None:
@@ -209,7 +217,7 @@ def evaluate_model(model: SDTModel, dev: ClipDataset | JoinedClips, vae: SDTMode
     model.eval()
     real = real or real_clips(dev, settings.batch_size)
     g = torch.Generator().manual_seed(settings.seed)
-    pred_px, mus = _generate_all(model, dev, g, settings.batch_size, vae)
+    pred_px, mus = _generate_all(model, dev, g, settings.batch_size, vae, settings.temperature)
     assert mus is not None  # a vae was given
     mu_pred, mu_gt = mus
     gt_px = real.points
@@ -221,7 +229,8 @@ def evaluate_model(model: SDTModel, dev: ClipDataset | JoinedClips, vae: SDTMode
                   l1div=l1_div(pred_px))
     if settings.diversity_samples > 1:
         g2 = torch.Generator().manual_seed(settings.seed + 1)
-        samples = [pred_px] + [_generate_all(model, dev, g2, settings.batch_size)[0]
+        samples = [pred_px] + [_generate_all(model, dev, g2, settings.batch_size,
+                                             temperature=settings.temperature)[0]
                                for _ in range(settings.diversity_samples - 1)]
         row.diversity = pairwise_diversity(np.stack(samples))
     return row

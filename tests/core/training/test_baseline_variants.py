@@ -117,7 +117,15 @@ def test_evaluate_puts_the_baselines_beside_each_other(trained, data_root, tmp_p
     assert all(np.isfinite([r["L2"], r["E_lip"], r["FTD"]]).all() for r in rows)
     assert main(args) == 0
     assert json.loads((tmp_path / "results.json").read_text()) == rows
+    # --temperature cools MoGlow's samples and leaves the deterministic families as they were
+    assert main([*args, "--temperature", "0.2"]) == 0
+    cold = {r["variant"]: r for r in json.loads((tmp_path / "results.json").read_text())}
+    warm = {r["variant"]: r for r in rows}
+    assert cold["moglow"]["wrist_speed"] < warm["moglow"]["wrist_speed"]
+    assert all(cold[v] == warm[v] for v in BASELINES if v != "moglow")
     capsys.readouterr()
+    assert main([*args, "--temperature", "0"]) == 2
+    assert "temperature must be a positive number" in capsys.readouterr().err
 
 
 def test_generate_and_info(trained, tmp_path, capsys):
