@@ -116,6 +116,10 @@ class TrainConfig:
             raise ConfigError(f"loss weights {names} must be >= 0")
         if not 0 <= loss.motion_margin <= 24:  # a 64-frame clip keeps at least 16 frames for the motion terms
             raise ConfigError(f"loss.motion_margin must be within 0..24 frames, got {loss.motion_margin}")
+        matching = (loss.motion_std, loss.motion_speed, loss.motion_accel)
+        if (loss.motion_margin or loss.motion_by_part) and not any(matching):
+            raise ConfigError("loss.motion_margin and loss.motion_by_part shape the motion_std, motion_speed and "
+                              "motion_accel terms, and all three are 0: set one of them, or leave these two off")
         if any(motion) and self.variant not in ("none", "bp", "bp-frame", "sdt-vae"):
             raise ConfigError(f"{names} are for the template variants (none, bp, bp-frame, sdt-vae), "
                               f"not {self.variant}")

@@ -185,6 +185,10 @@ def test_motion_losses_on_known_sequences():
         load_config(None, ["variant=vae", "loss.motion_gan=0.1"])
     with pytest.raises(ConfigError, match="must be >= 0"):
         load_config(None, ["variant=bp", "loss.motion_speed=-1"])
+    for option in ("loss.motion_margin=8", "loss.motion_by_part=true"):  # nothing for them to shape
+        with pytest.raises(ConfigError, match="all three are 0"):
+            load_config(None, ["variant=bp", option, "loss.velocity=1"])
+    assert load_config(None, ["variant=bp", "loss.motion_margin=8", "loss.motion_accel=1"]).loss.motion_margin == 8
 
 
 def test_motion_speed_and_acceleration_match_magnitudes_whatever_the_phase():
