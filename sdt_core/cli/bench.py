@@ -25,7 +25,7 @@ from ..audio.decode import load_audio
 from ..audio.rate import SAMPLE_RATE
 from ..data import DEFAULT_MODEL, DEMO_SPEECH
 from ..formats.checkpoint import load_model, save_model
-from ..formats.take_file import save_take
+from ..formats.take_file import Take, save_take
 from ..inference.generate_file import generate_take
 from ..inference.template_choice import TemplateChoice
 from ..inference.windows import WindowConfig, frame_to_sample, window_length
@@ -143,6 +143,17 @@ def _baseline_rss_mb(model: Path) -> float:
     return int(result.stdout.split()[-1]) / 1024
 
 
+def _end_to_end(model: SDTModel, speech: Path, choice: TemplateChoice, out: Path) -> tuple[float, Take]:
+    """Median seconds of three whole takes of ``speech`` (generate and write ``out``), and the last take."""
+    runs = []
+    for _ in range(3):
+        t = time.perf_counter()
+        take = generate_take(model, speech, template=choice, seed=0)
+        save_take(take, out)
+        runs.append(time.perf_counter() - t)
+    return statistics.median(runs), take
+
+
 def run_benchmark(model_path: str | None = None, seconds: float = 60.0, long_minutes: float = 30.0,
                   output: str | None = None) -> dict:
     """Measure and print every figure; returns them as a dict (also written as JSON to ``output``)."""
@@ -163,23 +174,12 @@ def run_benchmark(model_path: str | None = None, seconds: float = 60.0, long_min
         take_path = folder / "take.npz"
         choice = TemplateChoice("row", row=0)
         generate_take(model, _speech_file(5, folder), template=choice, seed=0)  # warm-up
-        runs = []
-        for _ in range(3):
-            t = time.perf_counter()
-            take = generate_take(model, speech, template=choice, seed=0)
-            save_take(take, take_path)
-            runs.append(time.perf_counter() - t)
-        e2e = statistics.median(runs)
+        e2e, take = _end_to_end(model, speech, choice, take_path)
         figures.update(speech_s=seconds, frames=take.num_frames, end_to_end_s=e2e, realtime_factor=seconds / e2e)
         if model.num_templates > 1:  # the default take: each row's stretch generated with its own context
-            drifting = []
-            for _ in range(3):
-                t = time.perf_counter()
-                save_take(generate_take(model, speech, template=TemplateChoice("drift"), seed=0), take_path)
-                drifting.append(time.perf_counter() - t)
-            figures.update(drift_end_to_end_s=statistics.median(drifting),
-                           drift_realtime_factor=seconds / statistics.median(drifting),
-                           drift_cost_ratio=statistics.median(drifting) / e2e)
+            drifting, _ = _end_to_end(model, speech, TemplateChoice("drift"), take_path)
+            figures.update(drift_end_to_end_s=drifting, drift_realtime_factor=seconds / drifting,
+                           drift_cost_ratio=drifting / e2e)
 
         # The generator alone on one window of the length the speed test used, and its conv FLOPs.
         frames = window_length(take.num_frames, WindowConfig())

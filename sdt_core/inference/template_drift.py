@@ -44,7 +44,7 @@ class TemplateDrift:
 
     Attributes:
         table: the model's ``(N, C)`` template table (N ≥ 2).
-        seed: the take's seed; ``first_row`` is the row ``random`` draws from it.
+        seed: the take's seed; ``rows[0]`` is the row ``random`` draws from it.
         hold_s, ease_s: mean hold per row and cross-fade length, in seconds.
     """
 
@@ -73,16 +73,19 @@ class TemplateDrift:
             self.changes_s.append(last + hold)
             self.rows.append((self.rows[-1] + 1 + int(self._rng.integers(n - 1))) % n)  # never the same row twice
 
+    def _draw_changes(self, count: int) -> None:
+        """Draw until ``count`` changes (and so ``count + 1`` rows) are known."""
+        while len(self.changes_s) < count:
+            self._extend_to(self.changes_s[-1] if self.changes_s else 0.0)
+
     def change_frame(self, k: int, fps: float) -> int:
         """The frame at which row ``k + 1`` takes over from row ``k`` (the middle of their fade)."""
-        while len(self.changes_s) <= k:
-            self._extend_to(self.changes_s[-1] if self.changes_s else 0.0)
+        self._draw_changes(k + 1)
         return round(self.changes_s[k] * fps)
 
     def row_vector(self, k: int) -> np.ndarray:
         """The template of the take's ``k``-th row, ``(C,)``."""
-        while len(self.rows) <= k:
-            self._extend_to(self.changes_s[-1] if self.changes_s else 0.0)
+        self._draw_changes(k)
         return self.table[self.rows[k]]
 
     def describe(self, seconds: float) -> dict[str, object]:
