@@ -26,7 +26,9 @@ def test_schedule_is_seeded_varied_and_within_its_bounds():
     assert all(x != y for x, y in zip(a.rows, a.rows[1:], strict=False))
     assert len(set(a.rows)) > 6  # it visits much of the table
     assert a.rows[0] == resolve_template(TemplateChoice("random"), TABLE, 4, 5).description["row"]
-    assert TemplateDrift(TABLE, 6).rows[:3] != a.rows[:3] or TemplateDrift(TABLE, 6).changes_s != a.changes_s
+    other = TemplateDrift(TABLE, 6, hold_s=3.0)
+    other.describe(120.0)  # another seed: other rows and other change times
+    assert other.rows != a.rows and other.changes_s != a.changes_s
 
 
 def test_spec_parses_prints_and_refuses_bad_bounds():
