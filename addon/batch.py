@@ -88,7 +88,7 @@ def parse_args(args: list[str]) -> argparse.Namespace:
                         help="scene to start from (with the Blender binary, the .blend before --python works too)")
     parser.add_argument("--model", default="", metavar="FILE", help="gesture model (default: the bundled model)")
     parser.add_argument("--template", default="drift", metavar="SPEC",
-                        help="drift[:HOLD_S[:EASE_S]] (a style that shifts every ~3 s between templates drawn from "
+                        help="drift[:HOLD_S[:EASE_S]] (a style that shifts every ~4 s between templates drawn from "
                              "--seed), random (one template drawn from --seed), row:I, blend:I:J:W, vector:FILE (a "
                              "32-d template, .npy or text) or normal (a draw from N(0, I) with --seed) "
                              "(default: drift)")

@@ -215,6 +215,15 @@ class StyleTest(AddonTestCase):
         assert bpy.ops.sdt.take_use_style() == {"FINISHED"}
         assert (settings.take_mode, settings.style_drift, settings.seed, settings.drift_hold) == ("RANDOM", True, 9,
                                                                                                    2.0)
+        # a shifting style's favourite: the row it shows at the current frame, before and after its first change
+        record = drifting.record
+        fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+        first_change = record.start_frame + record.template["changes_s"][0] * fps
+        for frame, row in ((record.start_frame, record.template["rows"][0]),
+                           (int(first_change) + 2, record.template["rows"][1])):
+            bpy.context.scene.frame_set(frame)
+            assert bpy.ops.sdt.style_add() == {"FINISHED"}
+            assert settings.favourites[-1].row == row, (frame, row, settings.favourites[-1].row)
 
 
 class TakeListTest(AddonTestCase):

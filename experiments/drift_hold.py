@@ -44,7 +44,7 @@ def split_at_pauses(audio: np.ndarray, *, min_pause_s: float = 0.5, min_s: float
     95th-percentile frame level are pause, a pause of at least ``min_pause_s`` ends an utterance, and utterances
     are merged forward until they last ``min_s``; longer than ``max_s`` they are left out. Each span keeps 0.2 s of
     its pauses on both sides."""
-    hop = int(round(frame_s * SR))
+    hop = round(frame_s * SR)
     n = len(audio) // hop
     rms = np.sqrt(np.mean(audio[: n * hop].reshape(n, hop).astype(np.float64) ** 2, axis=1) + 1e-12)
     db = 20 * np.log10(rms)
@@ -68,7 +68,7 @@ def split_at_pauses(audio: np.ndarray, *, min_pause_s: float = 0.5, min_s: float
         if (cur[1] - cur[0]) * frame_s >= min_s:
             spans.append(cur)
             cur = None
-    pad = int(round(0.2 * SR))
+    pad = round(0.2 * SR)
     out = []
     for a, b in spans:
         if (b - a) * frame_s <= max_s:

@@ -95,6 +95,7 @@ def main() -> int:
     from sdt_core.evaluation.unseen import espeak_sentences, measure_unseen
     from sdt_core.formats.checkpoint import load_model
     from sdt_core.inference.template_choice import TemplateChoice
+    from sdt_core.inference.template_drift import DEFAULT_EASE_S, DEFAULT_HOLD_S
 
     report = json.loads((args.work / "motion_report.json").read_text())
     choice = args.model or report["choice"]["model"]
@@ -109,7 +110,8 @@ def main() -> int:
     held = measure_unseen(model, held_files, SEEDS).as_dict()
     held_one = measure_unseen(model, held_files, SEEDS, template=one).as_dict()
     missed = [f"espeak-ng: {m}" for m in check_targets(espeak)] + [f"held-out: {m}" for m in check_targets(held)]
-    print(json.dumps({"model": choice, "take": str(TemplateChoice()), "espeak": espeak, "heldout_readers": held,
+    print(json.dumps({"model": choice, "take": str(TemplateChoice()), "hold_s": DEFAULT_HOLD_S, "espeak": espeak,
+                      "heldout_readers": held,
                       "one_template": {"espeak": espeak_one, "heldout_readers": held_one}, "missed": missed},
                      indent=2))
     if missed and not args.force:
@@ -129,7 +131,8 @@ def main() -> int:
         "heldout": {name: r["heldout"] for name, r in report["runs"].items()},
         "dev": {name: r["dev"] for name, r in report["runs"].items() if "dev" in r},
         "reference": report["reference"],
-        "unseen": {"take": str(TemplateChoice()), "espeak": espeak, "heldout_readers": held,
+        "unseen": {"take": str(TemplateChoice()), "hold_s": DEFAULT_HOLD_S, "ease_s": DEFAULT_EASE_S,
+                   "espeak": espeak, "heldout_readers": held,
                    "one_template": {"espeak": espeak_one, "heldout_readers": held_one},
                    "targets": [list(t) for t in TARGETS], "missed": missed},
         "train_clips": report["train_clips"], "heldout_clips": report["heldout_clips"],

@@ -18,6 +18,7 @@ from typing import Any, NamedTuple
 import bpy
 
 from .. import blender_compat
+from ..core_link.core_path import ensure_importable
 from .rig_access import BridgeError
 
 TAKE_KEY = "sdt_take"  # custom property of a take's action: the TakeRecord as JSON
@@ -53,6 +54,16 @@ class TakeRecord:
             return row
         spec = str(self.template.get("spec", ""))
         return int(spec[4:]) if spec.startswith("row:") and spec[4:].isdigit() else None
+
+    def row_at(self, frame: float, fps: float) -> int | None:
+        """The template row the take holds at scene ``frame``: a shifting style's row at that time (the rows and
+        change times kept in its record), else :attr:`row`."""
+        if "changes_s" in self.template:
+            ensure_importable()
+            from sdt_core.inference.template_drift import drift_row_at
+
+            return drift_row_at(self.template, max(0.0, (frame - self.start_frame) / fps))
+        return self.row
 
     def to_json(self) -> str:
         return json.dumps(asdict(self))

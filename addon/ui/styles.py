@@ -112,7 +112,8 @@ class SDT_OT_take_use_style(bpy.types.Operator):
 
 
 class SDT_OT_style_add(bpy.types.Operator):
-    """Keep a style as a favourite: the panel's template row, or in Random mode the selected take's row"""
+    """Keep a style as a favourite: the panel's template row, or in Random mode the selected take's row (a shifting
+    style's row at the current frame)"""
 
     bl_idname = "sdt.style_add"
     bl_label = "Add favourite style"
@@ -127,16 +128,24 @@ class SDT_OT_style_add(bpy.types.Operator):
         row: int | None = self.row if self.row >= 0 else None
         if row is None and settings.take_mode == "TEMPLATE":
             row = settings.template_index
+        note = ""
         if row is None:
             found = selected_take(context)
-            row = take_row(found[1].record) if found is not None else None
+            record = found[1].record if found is not None else None
+            if record is not None and "changes_s" in record.template:  # a shifting style: the row shown now
+                scene = context.scene
+                frame = scene.frame_current
+                row = record.row_at(frame, scene.render.fps / scene.render.fps_base)
+                note = f" (the shifting style's row at frame {frame})"
+            elif record is not None:
+                row = take_row(record)
         if row is None:
             self.report({"ERROR"}, "choose a template row, or select a take made from one")
             return {"CANCELLED"}
         favourite = settings.favourites.add()
         name = style_name(context, row)
         favourite.row, favourite.name = row, f"{row}: {name}" if name else f"row {row}"
-        self.report({"INFO"}, f"favourite {favourite.name!r}")
+        self.report({"INFO"}, f"favourite {favourite.name!r}{note}")
         settings.favourite_index = len(settings.favourites) - 1
         return {"FINISHED"}
 

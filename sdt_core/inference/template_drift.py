@@ -22,7 +22,7 @@ from ..errors import TemplateError
 HOLD_JITTER = 0.3  # each hold lasts hold · U(1 − 0.3, 1 + 0.3) seconds
 MIN_HOLD_S = 1.0
 MAX_HOLD_S = 10.0  # a stretch (hold, fade and context) then stays within one 24 s generation window
-DEFAULT_HOLD_S = 3.0
+DEFAULT_HOLD_S = 4.0  # chosen on validation speech by the rule of docs/motion_training.md round 11
 DEFAULT_EASE_S = 1.0
 
 
@@ -96,5 +96,16 @@ class TemplateDrift:
                 "hold_s": self.hold_s, "ease_s": self.ease_s}
 
 
+def drift_row_at(record: dict, seconds: float) -> int | None:
+    """The row a drifting take's record (:meth:`TemplateDrift.describe`: ``rows``, ``changes_s``) holds at
+    ``seconds`` into the take; past the middle of a fade it is the row faded to. None when the record is not a
+    drift's (no rows, or rows and changes that do not fit together)."""
+    rows, changes = record.get("rows"), record.get("changes_s")
+    if not (isinstance(rows, list) and isinstance(changes, list) and rows and len(changes) == len(rows) - 1
+            and all(isinstance(r, int) for r in rows)):
+        return None
+    return rows[int(np.searchsorted(np.asarray(changes, np.float64), seconds, side="right"))]
+
+
 __all__ = ["DEFAULT_EASE_S", "DEFAULT_HOLD_S", "HOLD_JITTER", "MAX_HOLD_S", "MIN_HOLD_S", "TemplateDrift",
-           "check_drift"]
+           "check_drift", "drift_row_at"]

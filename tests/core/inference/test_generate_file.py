@@ -14,6 +14,7 @@ from sdt_core.formats.checkpoint import load_model, model_id, save_model
 from sdt_core.formats.take_file import load_take
 from sdt_core.inference.generate_file import ModelCache, generate_file, generate_take
 from sdt_core.inference.template_choice import TemplateChoice
+from sdt_core.inference.template_drift import DEFAULT_EASE_S, DEFAULT_HOLD_S
 from sdt_core.models.config import AudioConfig, GeneratorConfig, ModelConfig
 from sdt_core.models.sdt import SDTModel
 from tests.conftest import SPEECH
@@ -39,7 +40,8 @@ def test_json_by_format_or_suffix(tmp_path):
     assert made.path.read_text().startswith("{")
     info = made.take.template_info  # the default take drifts: its rows and changes are kept
     assert load_take(made.path).template_info == {"spec": "drift", "seed": 1, "rows": info["rows"],
-                                                  "changes_s": info["changes_s"], "hold_s": 3.0, "ease_s": 1.0}
+                                                  "changes_s": info["changes_s"], "hold_s": DEFAULT_HOLD_S,
+                                                  "ease_s": DEFAULT_EASE_S}
 
 
 def test_the_cache_loads_and_hashes_a_model_file_once_while_it_is_unchanged(tmp_path):

@@ -5,7 +5,7 @@ import pytest
 
 from sdt_core.errors import TemplateError
 from sdt_core.inference.template_choice import TemplateChoice, resolve_template
-from sdt_core.inference.template_drift import HOLD_JITTER, TemplateDrift
+from sdt_core.inference.template_drift import DEFAULT_HOLD_S, HOLD_JITTER, TemplateDrift, drift_row_at
 from sdt_core.inference.window_plan import frame_to_sample, generate_windows
 
 TABLE = np.random.default_rng(3).standard_normal((12, 4)).astype(np.float32)
@@ -34,9 +34,10 @@ def test_schedule_is_seeded_varied_and_within_its_bounds():
 def test_spec_parses_prints_and_refuses_bad_bounds():
     """drift, drift:H and drift:H:E round-trip; holds outside 1..10 s and fades longer than the shortest hold are
     refused with the bound named."""
-    for spec in ("drift", "drift:4", "drift:4:0.5"):
+    for spec in ("drift", "drift:2.5", "drift:2.5:0.5"):
         assert str(TemplateChoice.parse(spec)) == spec
-    assert TemplateChoice.parse("drift:4").hold_s == 4.0
+    assert TemplateChoice.parse("drift:2.5").hold_s == 2.5
+    assert str(TemplateChoice.parse(f"drift:{DEFAULT_HOLD_S:g}")) == "drift"  # the default hold prints as plain drift
     assert TemplateChoice() == TemplateChoice.parse("drift")  # the default take
     with pytest.raises(TemplateError, match="1 to 10 s"):
         TemplateChoice.parse("drift:0.5")
@@ -115,3 +116,15 @@ def test_drift_take_keeps_its_rows_strength():
     near = np.abs(ours.keypoints[:first] - fixed.keypoints[:first]).mean()
     later = np.abs(ours.keypoints[first + 30:] - fixed.keypoints[first + 30:]).mean()
     assert near < 0.25 * later, (near, later)
+
+
+def test_the_row_at_a_time_follows_the_record():
+    """A take's record names the row held at any time: each row until the middle of its fade, the next after it;
+    a record that is not a drift's gives None."""
+    record = TemplateDrift(TABLE, 3).describe(20.0)
+    rows, changes = record["rows"], record["changes_s"]
+    assert drift_row_at(record, 0.0) == rows[0] and drift_row_at(record, 1e9) == rows[-1]
+    for k, c in enumerate(changes):
+        assert drift_row_at(record, c - 1e-3) == rows[k] and drift_row_at(record, c + 1e-3) == rows[k + 1]
+    assert drift_row_at({"spec": "row:3", "row": 3}, 1.0) is None
+    assert drift_row_at({"rows": rows, "changes_s": changes[:-1]}, 1.0) is None
