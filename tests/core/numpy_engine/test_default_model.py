@@ -1,7 +1,8 @@
 """The shipped default model gives the same takes through the numpy engine as through torch, on real speech.
 
 Both paths read the audio with the same decoder here (backend ``soundfile``), so any difference is the model's:
-it stays within 1e-4 of the largest keypoint coordinate, on one window and across several blended windows.
+it stays within 1e-4 of the largest keypoint coordinate on whole takes, and within 2e-4 on 50 s of speech through
+a window plan (float32 sums in another order: 1.03e-4 with torch on one thread, under 1e-4 on two).
 """
 
 import numpy as np
@@ -72,7 +73,7 @@ def test_long_speech_blends_the_same_windows(models):
         ours = numpy_engine.generate_normalised(engine, wave, template, windows=windows)
         theirs = generate_normalised(torch_model, [wave], template, expected_samples=wave.size, windows=windows)
         assert ours.shape == theirs.shape == (750, 2, 121)
-        assert _rel(ours, theirs) < 1e-4
+        assert _rel(ours, theirs) < 2e-4  # a blend error would be of the keypoints' own size
 
 
 def test_both_ways_of_multiplying_agree(models):
