@@ -1,0 +1,165 @@
+"""Round 12 of issue 12: training takes that start and end at rest (docs/motion_training.md).
+
+    python experiments/rest_takes.py WORK --fixtures ../shared/fixtures --stage data       # and data-utt
+    python experiments/rest_takes.py WORK --fixtures ../shared/fixtures --stage train --only utt   # and cont
+    python experiments/rest_takes.py WORK --fixtures ../shared/fixtures --stage report
+
+``data`` builds the benchmark speaker as ``experiments/motion_training.py`` does (``raw_main``, ``raw_heldout``),
+``data-utt`` once more with each training utterance as a recording of its own (``raw_utt``: one style, rest at both
+ends); each prepares its data (clips of 64 frames every 10). ``train`` fine-tunes the shipped default model with its
+own recipe for :data:`STEPS` steps on the per-utterance data (``utt``) or on the main data (``cont``, the control);
+the runs resume exactly. ``report`` measures the shipped model and both runs on round 11's validation speech
+(ten seeds, the default take) and on the held-out readers' clips (``sdt evaluate``), applies the rule written
+before the runs (:func:`choose`) and writes ``WORK/rest_takes.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "experiments"))
+
+from drift_hold import SEEDS, validation_speech  # noqa: E402
+from motion_training import BASE, HELD_OUT, STRIDE, build, sdt, train_one  # noqa: E402
+
+from sdt_core.data import DEFAULT_MODEL  # noqa: E402
+
+VAE = REPO / "sdt_core" / "data" / "benchmark_vae.safetensors"
+STEPS = 1200
+# The shipped model's own recipe (sdt_core/data/default_model.json, training.config), less its data and start.
+RECIPE = ("variant=sdt-vae", "channels=64", "loss.motion_std=2.0", "loss.motion_speed=2.0", "loss.motion_accel=1.0",
+          "loss.motion_margin=8", "loss.limb_length=5.0", "loss.motion_by_part=true", "freeze_audio=true")
+RUNS = {"utt": "utt", "cont": "benchmark"}  # run -> the prepared speaker it trains on
+
+
+def build_utterances(work: Path, fixtures: Path) -> None:
+    """The training readers' utterances, each a recording of its own, prepared as speaker ``utt``."""
+    from sdt_core.synthetic.build import build_benchmark, default_speech_files
+
+    files = default_speech_files(fixtures)
+    readers = sorted({Path(f).name.split("-")[0] for f in files})
+    main = [r for r in readers if r not in HELD_OUT]
+    raw = work / "raw_utt"
+    if not (raw / "styles.json").is_file():
+        # videos longer than max_video_seconds are split between utterances: at 0.5 s every utterance is one
+        build_benchmark(raw, seed=0, speakers=main, fixtures_root=fixtures, min_video_seconds=0.5,
+                        max_video_seconds=0.5, pool_short_speakers=False, progress=True)
+    if not (work / "data" / "utt" / "stats.json").is_file():
+        # every clip trains: a per-video dev split of recordings this short would leave most clips idle
+        sdt("prepare", str(raw), "--root", str(work / "data"), "--speaker", "utt", "--stride", str(STRIDE),
+            "--idle-clips", str(-(-65 // STRIDE)), "--train-fraction", "1.0", "-q")
+
+
+def utterance_vae(work: Path) -> Path:
+    """The shipped pose VAE with its code table made anew for the ``utt`` training clips (template-VAE's templates
+    are the VAE's codes of the training clips, one row per clip): the same encoder, so the templates the shipped
+    generator learned to read mean the same."""
+    import dataclasses
+
+    import torch
+
+    from sdt_core.dataset.torch_data import ClipDataset
+    from sdt_core.formats.checkpoint import load_model, save_model
+    from sdt_core.models.sdt import SDTModel
+    from sdt_core.training.loop import refresh_code_table
+
+    path = work / "vae_utt_codes.safetensors"
+    if path.is_file():
+        return path
+    vae = load_model(VAE)
+    clips = ClipDataset(work / "data", "utt", "train")
+    new = SDTModel(dataclasses.replace(vae.config, num_templates=len(clips)))
+    result = new.load_state_dict({k: v for k, v in vae.state_dict().items() if k != "templates.table"},
+                                 strict=False)
+    if result.missing_keys != ["templates.table"] or result.unexpected_keys:
+        raise SystemExit(f"unexpected VAE tensors: {result}")
+    refresh_code_table(new, clips, 64, torch.device("cpu"))
+    save_model(new, path)
+    return path
+
+
+def train(work: Path, name: str) -> Path:
+    speaker = RUNS[name]
+    vae = utterance_vae(work) if name == "utt" else VAE
+    sets = [*BASE, *[f"--set={s}" for s in RECIPE], f"--set=data.root={work / 'data'}",
+            f"--set=data.speaker={speaker}", f"--set=init_from={DEFAULT_MODEL}", f"--set=vae_checkpoint={vae}",
+            f"--set=feature_cache={work / f'features_{speaker}.pt'}"]
+    return train_one(work, name, sets, STEPS)
+
+
+def choose(rows: dict[str, dict]) -> dict:
+    """The round-12 rule (docs/motion_training.md), on ``{model: {"validation": UnseenFigures, "heldout": EvalRow}}``
+    with the keys ``shipped``, ``cont`` and ``utt``."""
+    utt, cont, shipped = rows["utt"], rows["cont"], rows["shipped"]
+    v, h, sh = utt["validation"], utt["heldout"], shipped["heldout"]
+    checks = {
+        "std +0.3 over shipped": v["window_std_pct"] >= shipped["validation"]["window_std_pct"] + 0.3,
+        "std +0.3 over cont": v["window_std_pct"] >= cont["validation"]["window_std_pct"] + 0.3,
+        "gap >= 10 %": v["wrist_gap_pct"] >= 10.0,
+        "above 4 Hz <= 0.1": v["high_share"] <= 0.1,
+        "lip r >= 0.6": v["lip_energy_r"] >= 0.6,
+        "std ratio 0.85-1.15": 0.85 <= h["std_ratio"] <= 1.15,
+        "speed ratio 0.85-1.15": 0.85 <= h["speed_ratio"] <= 1.15,
+        "E_lip within 10 %": h["E_lip"] <= 1.1 * sh["E_lip"],
+        "FTD at most 1.1x": h["FTD"] <= 1.1 * sh["FTD"],
+    }
+    return {"adopt": all(checks.values()), "checks": checks}
+
+
+def report(work: Path) -> dict:
+    from sdt_core.dataset.torch_data import ClipDataset
+    from sdt_core.evaluation.report import EvalSettings, JoinedClips, evaluate_model, real_clips
+    from sdt_core.evaluation.unseen import measure_unseen
+    from sdt_core.formats.checkpoint import load_model
+
+    data = work / "data"
+    train_stats = ClipDataset(data, "benchmark", "train").stats
+    held = JoinedClips([ClipDataset(data, "heldout", s, stats=train_stats) for s in ("train", "dev")], train_stats)
+    vae, settings = load_model(VAE), EvalSettings()
+    real = real_clips(held)
+    speech = validation_speech(work / "validation")
+    models = {"shipped": DEFAULT_MODEL, **{n: work / "runs" / n / f"{n}.safetensors" for n in RUNS}}
+    out_path = work / "rest_takes.json"
+    rows: dict[str, dict] = json.loads(out_path.read_text())["rows"] if out_path.is_file() else {}
+    for name, path in models.items():
+        if name in rows:
+            continue
+        model = load_model(path)
+        row = {"validation": {k: v for k, v in measure_unseen(model, speech, SEEDS).as_dict().items()
+                              if k not in ("files", "seeds")},
+               "heldout": evaluate_model(model, held, vae, settings=settings, name=name, real=real).as_dict()}
+        rows[name] = row
+        print(name, json.dumps(row), flush=True)
+        out_path.write_text(json.dumps({"rows": rows}, indent=2))
+    result = {"rows": rows, "choice": choose(rows), "heldout_clips": len(held)}
+    out_path.write_text(json.dumps(result, indent=2))
+    return result
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("work", type=Path)
+    ap.add_argument("--fixtures", type=Path, default=REPO.parent / "shared" / "fixtures")
+    ap.add_argument("--stage", choices=("data", "data-utt", "train", "report"), required=True)
+    ap.add_argument("--only", choices=tuple(RUNS), help="the run to train (default: both, one after the other)")
+    args = ap.parse_args()
+    args.work.mkdir(parents=True, exist_ok=True)
+    if args.stage == "data":  # the main and held-out data, as motion_training.py builds them
+        build(args.work, args.fixtures)
+    elif args.stage == "data-utt":
+        build_utterances(args.work, args.fixtures)
+    elif args.stage == "train":
+        for name in [args.only] if args.only else list(RUNS):
+            print(train(args.work, name), flush=True)
+    else:
+        print(json.dumps(report(args.work)["choice"], indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
