@@ -1,16 +1,17 @@
-"""Round 12 of issue 12: training takes that start and end at rest (docs/motion_training.md).
+"""Rounds 12 and 13 of issue 12: training takes that start and end at rest (docs/motion_training.md).
 
     python experiments/rest_takes.py WORK --fixtures ../shared/fixtures --stage data       # and data-utt
-    python experiments/rest_takes.py WORK --fixtures ../shared/fixtures --stage train --only utt   # and cont
+    python experiments/rest_takes.py WORK --fixtures ../shared/fixtures --stage train --only utt   # one per run
     python experiments/rest_takes.py WORK --fixtures ../shared/fixtures --stage report
 
 ``data`` builds the benchmark speaker as ``experiments/motion_training.py`` does (``raw_main``, ``raw_heldout``),
 ``data-utt`` once more with each training utterance as a recording of its own (``raw_utt``: one style, rest at both
 ends); each prepares its data (clips of 64 frames every 10). ``train`` fine-tunes the shipped default model with its
-own recipe for :data:`STEPS` steps on the per-utterance data (``utt``) or on the main data (``cont``, the control);
-the runs resume exactly. ``report`` measures the shipped model and both runs on round 11's validation speech
-(ten seeds, the default take) and on the held-out readers' clips (``sdt evaluate``), applies the rule written
-before the runs (:func:`choose`) and writes ``WORK/rest_takes.json``.
+own recipe on the per-utterance data (``utt``, round 12; ``utt-300``, ``utt-600`` and ``utt-speed1``, round 13) or
+on the main data (``cont``, the control); the runs resume exactly. ``report`` measures the shipped model and every
+finished run on round 11's validation speech (ten seeds, the default take) and on the held-out readers' clips
+(``sdt evaluate``), applies the rule written before the runs (:func:`checks`, :func:`choose`) and writes
+``WORK/rest_takes.json``.
 """
 
 from __future__ import annotations
@@ -30,11 +31,17 @@ from motion_training import BASE, HELD_OUT, STRIDE, build, sdt, train_one  # noq
 from sdt_core.data import DEFAULT_MODEL  # noqa: E402
 
 VAE = REPO / "sdt_core" / "data" / "benchmark_vae.safetensors"
-STEPS = 1200
 # The shipped model's own recipe (sdt_core/data/default_model.json, training.config), less its data and start.
 RECIPE = ("variant=sdt-vae", "channels=64", "loss.motion_std=2.0", "loss.motion_speed=2.0", "loss.motion_accel=1.0",
           "loss.motion_margin=8", "loss.limb_length=5.0", "loss.motion_by_part=true", "freeze_audio=true")
-RUNS = {"utt": "utt", "cont": "benchmark"}  # run -> the prepared speaker it trains on
+# run -> (the prepared speaker it trains on, optimiser steps, changes to RECIPE)
+RUNS: dict[str, tuple[str, int, tuple[str, ...]]] = {
+    "utt": ("utt", 1200, ()), "cont": ("benchmark", 1200, ()),  # round 12
+    # round 13: round 12's utt overshot the speed (ratio 1.28 on the held-out clips), as did its control:
+    # fewer steps, or the speed term at weight 1
+    "utt-300": ("utt", 300, ()), "utt-600": ("utt", 600, ()), "utt-speed1": ("utt", 1200, ("loss.motion_speed=1.0",)),
+}
+ROUND_12 = ("utt", "cont")
 
 
 def build_utterances(work: Path, fixtures: Path) -> None:
@@ -84,20 +91,20 @@ def utterance_vae(work: Path) -> Path:
 
 
 def train(work: Path, name: str) -> Path:
-    speaker = RUNS[name]
+    speaker, steps, changes = RUNS[name]
     vae = utterance_vae(work) if name == "utt" else VAE
     sets = [*BASE, *[f"--set={s}" for s in RECIPE], f"--set=data.root={work / 'data'}",
             f"--set=data.speaker={speaker}", f"--set=init_from={DEFAULT_MODEL}", f"--set=vae_checkpoint={vae}",
             f"--set=feature_cache={work / f'features_{speaker}.pt'}"]
-    return train_one(work, name, sets, STEPS)
+    return train_one(work, name, [*sets, *[f"--set={s}" for s in changes]], steps)
 
 
-def choose(rows: dict[str, dict]) -> dict:
-    """The round-12 rule (docs/motion_training.md), on ``{model: {"validation": UnseenFigures, "heldout": EvalRow}}``
-    with the keys ``shipped``, ``cont`` and ``utt``."""
-    utt, cont, shipped = rows["utt"], rows["cont"], rows["shipped"]
-    v, h, sh = utt["validation"], utt["heldout"], shipped["heldout"]
-    checks = {
+def checks(rows: dict[str, dict], name: str) -> dict[str, bool]:
+    """Round 12's checks of run ``name`` against the shipped model and the control ``cont`` (docs/motion_training.md),
+    on ``{model: {"validation": UnseenFigures, "heldout": EvalRow}}``."""
+    v, h = rows[name]["validation"], rows[name]["heldout"]
+    shipped, cont = rows["shipped"], rows["cont"]
+    return {
         "std +0.3 over shipped": v["window_std_pct"] >= shipped["validation"]["window_std_pct"] + 0.3,
         "std +0.3 over cont": v["window_std_pct"] >= cont["validation"]["window_std_pct"] + 0.3,
         "gap >= 10 %": v["wrist_gap_pct"] >= 10.0,
@@ -105,10 +112,23 @@ def choose(rows: dict[str, dict]) -> dict:
         "lip r >= 0.6": v["lip_energy_r"] >= 0.6,
         "std ratio 0.85-1.15": 0.85 <= h["std_ratio"] <= 1.15,
         "speed ratio 0.85-1.15": 0.85 <= h["speed_ratio"] <= 1.15,
-        "E_lip within 10 %": h["E_lip"] <= 1.1 * sh["E_lip"],
-        "FTD at most 1.1x": h["FTD"] <= 1.1 * sh["FTD"],
+        "E_lip within 10 %": h["E_lip"] <= 1.1 * shipped["heldout"]["E_lip"],
+        "FTD at most 1.1x": h["FTD"] <= 1.1 * shipped["heldout"]["FTD"],
     }
-    return {"adopt": all(checks.values()), "checks": checks}
+
+
+def choose(rows: dict[str, dict]) -> dict:
+    """Round 13's rule: among the per-utterance runs that pass every check of round 12, the highest validation wrist
+    std; within 0.1 point of it, the one with the fewest steps. ``pick`` is None when none passes."""
+    runs = [n for n in rows if RUNS.get(n, ("",))[0] == "utt"]
+    table = {n: checks(rows, n) for n in runs}
+    passing = [n for n in runs if all(table[n].values())]
+    pick = None
+    if passing:
+        best = max(rows[n]["validation"]["window_std_pct"] for n in passing)
+        near = [n for n in passing if rows[n]["validation"]["window_std_pct"] >= best - 0.1]
+        pick = min(near, key=lambda n: RUNS[n][1])
+    return {"pick": pick, "passing": passing, "checks": table}
 
 
 def report(work: Path) -> dict:
@@ -124,6 +144,7 @@ def report(work: Path) -> dict:
     real = real_clips(held)
     speech = validation_speech(work / "validation")
     models = {"shipped": DEFAULT_MODEL, **{n: work / "runs" / n / f"{n}.safetensors" for n in RUNS}}
+    models = {n: m for n, m in models.items() if n in ("shipped", *ROUND_12) or m.is_file()}
     out_path = work / "rest_takes.json"
     rows: dict[str, dict] = json.loads(out_path.read_text())["rows"] if out_path.is_file() else {}
     for name, path in models.items():
@@ -146,7 +167,7 @@ def main() -> int:
     ap.add_argument("work", type=Path)
     ap.add_argument("--fixtures", type=Path, default=REPO.parent / "shared" / "fixtures")
     ap.add_argument("--stage", choices=("data", "data-utt", "train", "report"), required=True)
-    ap.add_argument("--only", choices=tuple(RUNS), help="the run to train (default: both, one after the other)")
+    ap.add_argument("--only", choices=tuple(RUNS), help="the run to train (default: all, one after the other)")
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     if args.stage == "data":  # the main and held-out data, as motion_training.py builds them
