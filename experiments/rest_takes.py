@@ -92,7 +92,7 @@ def utterance_vae(work: Path) -> Path:
 
 def train(work: Path, name: str) -> Path:
     speaker, steps, changes = RUNS[name]
-    vae = utterance_vae(work) if name == "utt" else VAE
+    vae = utterance_vae(work) if speaker == "utt" else VAE
     sets = [*BASE, *[f"--set={s}" for s in RECIPE], f"--set=data.root={work / 'data'}",
             f"--set=data.speaker={speaker}", f"--set=init_from={DEFAULT_MODEL}", f"--set=vae_checkpoint={vae}",
             f"--set=feature_cache={work / f'features_{speaker}.pt'}"]
