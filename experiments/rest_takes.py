@@ -1,4 +1,4 @@
-"""Rounds 12 and 13 of issue 12: training takes that start and end at rest (docs/motion_training.md).
+"""Rounds 12 to 14 of issue 12: training takes that start and end at rest (docs/motion_training.md).
 
     python experiments/rest_takes.py WORK --fixtures ../shared/fixtures --stage data       # and data-utt
     python experiments/rest_takes.py WORK --fixtures ../shared/fixtures --stage train --only utt   # one per run
@@ -6,12 +6,12 @@
 
 ``data`` builds the benchmark speaker as ``experiments/motion_training.py`` does (``raw_main``, ``raw_heldout``),
 ``data-utt`` once more with each training utterance as a recording of its own (``raw_utt``: one style, rest at both
-ends); each prepares its data (clips of 64 frames every 10). ``train`` fine-tunes the shipped default model with its
-own recipe on the per-utterance data (``utt``, round 12; ``utt-300``, ``utt-600`` and ``utt-speed1``, round 13) or
-on the main data (``cont``, the control); the runs resume exactly. ``report`` measures the shipped model and every
-finished run on round 11's validation speech (ten seeds, the default take) and on the held-out readers' clips
-(``sdt evaluate``), applies the rule written before the runs (:func:`checks`, :func:`choose`) and writes
-``WORK/rest_takes.json``.
+ends); each prepares its data (clips of 64 frames every 10); ``data-mix`` joins the two training sets. ``train``
+fine-tunes the shipped default model with its own recipe on the per-utterance data (``utt``, round 12; ``utt-300``,
+``utt-600`` and ``utt-speed1``, round 13), on both (``mix-600``, ``mix-1200``, round 14) or on the main data
+(``cont``, the control); the runs resume exactly. ``report`` measures the shipped model and every finished run on
+round 11's validation speech (ten seeds, the default take) and on the held-out readers' clips (``sdt evaluate``),
+applies the rules written before the runs (:func:`checks`, :func:`choose`) and writes ``WORK/rest_takes.json``.
 """
 
 from __future__ import annotations
@@ -40,6 +40,9 @@ RUNS: dict[str, tuple[str, int, tuple[str, ...]]] = {
     # round 13: round 12's utt overshot the speed (ratio 1.28 on the held-out clips), as did its control:
     # fewer steps, or the speed term at weight 1
     "utt-300": ("utt", 300, ()), "utt-600": ("utt", 600, ()), "utt-speed1": ("utt", 1200, ("loss.motion_speed=1.0",)),
+    # round 14: every per-utterance run moved the held-out clips faster than the speaker (speed ratio 1.18-1.32):
+    # the per-utterance recordings and the main data's together
+    "mix-600": ("mix", 600, ()), "mix-1200": ("mix", 1200, ()),
 }
 ROUND_12 = ("utt", "cont")
 
@@ -62,10 +65,42 @@ def build_utterances(work: Path, fixtures: Path) -> None:
             "--idle-clips", str(-(-65 // STRIDE)), "--train-fraction", "1.0", "-q")
 
 
-def utterance_vae(work: Path) -> Path:
-    """The shipped pose VAE with its code table made anew for the ``utt`` training clips (template-VAE's templates
-    are the VAE's codes of the training clips, one row per clip): the same encoder, so the templates the shipped
-    generator learned to read mean the same."""
+def build_mix(work: Path) -> None:
+    """Speaker ``mix``: every training clip of ``benchmark`` and of ``utt`` (the latter's files prefixed ``u_``), with
+    the main data's normalisation statistics and its dev split."""
+    import csv
+    import os
+
+    data = work / "data"
+    out = data / "mix"
+    if (out / "stats.json").is_file():
+        return
+    (out / "clips" / "npz").mkdir(parents=True, exist_ok=True)
+    rows = []
+    for speaker, prefix in (("benchmark", ""), ("utt", "u_")):
+        with (data / speaker / "processed_137.csv").open() as f:
+            for row in csv.DictReader(f):
+                name = Path(row["pose_fn"]).name
+                target = out / "clips" / "npz" / f"{prefix}{name}"
+                if not target.exists():
+                    os.link(data / speaker / row["pose_fn"], target)
+                fn = f"clips/npz/{prefix}{name}"
+                rows.append({**row, "interval_id": prefix + row["interval_id"], "pose_fn": fn, "audio_fn": fn,
+                             "video_fn": prefix + row["video_fn"], "speaker": "mix"})
+    with (out / "processed_137.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    stats = json.loads((data / "benchmark" / "stats.json").read_text())
+    for entry in stats.values():
+        entry["name"] = "mix"
+    (out / "stats.json").write_text(json.dumps(stats, indent=1))
+
+
+def utterance_vae(work: Path, speaker: str = "utt") -> Path:
+    """The shipped pose VAE with its code table made anew for the training clips of ``speaker`` (template-VAE's
+    templates are the VAE's codes of the training clips, one row per clip): the same encoder, so the templates the
+    shipped generator learned to read mean the same."""
     import dataclasses
 
     import torch
@@ -75,11 +110,11 @@ def utterance_vae(work: Path) -> Path:
     from sdt_core.models.sdt import SDTModel
     from sdt_core.training.loop import refresh_code_table
 
-    path = work / "vae_utt_codes.safetensors"
+    path = work / f"vae_{speaker}_codes.safetensors"
     if path.is_file():
         return path
     vae = load_model(VAE)
-    clips = ClipDataset(work / "data", "utt", "train")
+    clips = ClipDataset(work / "data", speaker, "train")
     new = SDTModel(dataclasses.replace(vae.config, num_templates=len(clips)))
     result = new.load_state_dict({k: v for k, v in vae.state_dict().items() if k != "templates.table"},
                                  strict=False)
@@ -92,7 +127,7 @@ def utterance_vae(work: Path) -> Path:
 
 def train(work: Path, name: str) -> Path:
     speaker, steps, changes = RUNS[name]
-    vae = utterance_vae(work) if speaker == "utt" else VAE
+    vae = utterance_vae(work, speaker) if speaker != "benchmark" else VAE
     sets = [*BASE, *[f"--set={s}" for s in RECIPE], f"--set=data.root={work / 'data'}",
             f"--set=data.speaker={speaker}", f"--set=init_from={DEFAULT_MODEL}", f"--set=vae_checkpoint={vae}",
             f"--set=feature_cache={work / f'features_{speaker}.pt'}"]
@@ -117,10 +152,11 @@ def checks(rows: dict[str, dict], name: str) -> dict[str, bool]:
     }
 
 
-def choose(rows: dict[str, dict]) -> dict:
-    """Round 13's rule: among the per-utterance runs that pass every check of round 12, the highest validation wrist
-    std; within 0.1 point of it, the one with the fewest steps. ``pick`` is None when none passes."""
-    runs = [n for n in rows if RUNS.get(n, ("",))[0] == "utt"]
+def choose(rows: dict[str, dict], speaker: str = "utt") -> dict:
+    """Round 13's rule (``speaker`` utt) and round 14's (mix): among the runs on ``speaker``'s data that pass every
+    check of round 12, the highest validation wrist std; within 0.1 point of it, the one with the fewest steps.
+    ``pick`` is None when none passes."""
+    runs = [n for n in rows if RUNS.get(n, ("",))[0] == speaker]
     table = {n: checks(rows, n) for n in runs}
     passing = [n for n in runs if all(table[n].values())]
     pick = None
@@ -157,7 +193,8 @@ def report(work: Path) -> dict:
         rows[name] = row
         print(name, json.dumps(row), flush=True)
         out_path.write_text(json.dumps({"rows": rows}, indent=2))
-    result = {"rows": rows, "choice": choose(rows), "heldout_clips": len(held)}
+    result = {"rows": rows, "choice": {"round 13": choose(rows, "utt"), "round 14": choose(rows, "mix")},
+              "heldout_clips": len(held)}
     out_path.write_text(json.dumps(result, indent=2))
     return result
 
@@ -166,7 +203,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("work", type=Path)
     ap.add_argument("--fixtures", type=Path, default=REPO.parent / "shared" / "fixtures")
-    ap.add_argument("--stage", choices=("data", "data-utt", "train", "report"), required=True)
+    ap.add_argument("--stage", choices=("data", "data-utt", "data-mix", "train", "report"), required=True)
     ap.add_argument("--only", choices=tuple(RUNS), help="the run to train (default: all, one after the other)")
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
@@ -174,6 +211,8 @@ def main() -> int:
         build(args.work, args.fixtures)
     elif args.stage == "data-utt":
         build_utterances(args.work, args.fixtures)
+    elif args.stage == "data-mix":  # after data and data-utt
+        build_mix(args.work)
     elif args.stage == "train":
         for name in [args.only] if args.only else list(RUNS):
             print(train(args.work, name), flush=True)
