@@ -1,4 +1,4 @@
-"""Rounds 12 to 14 of issue 12: training takes that start and end at rest (docs/motion_training.md).
+"""Rounds 12 to 15 of issue 12: training takes that start and end at rest (docs/motion_training.md).
 
     python experiments/rest_takes.py WORK --fixtures ../shared/fixtures --stage data       # and data-utt
     python experiments/rest_takes.py WORK --fixtures ../shared/fixtures --stage train --only utt   # one per run
@@ -8,10 +8,12 @@
 ``data-utt`` once more with each training utterance as a recording of its own (``raw_utt``: one style, rest at both
 ends); each prepares its data (clips of 64 frames every 10); ``data-mix`` joins the two training sets. ``train``
 fine-tunes the shipped default model with its own recipe on the per-utterance data (``utt``, round 12; ``utt-300``,
-``utt-600`` and ``utt-speed1``, round 13), on both (``mix-600``, ``mix-1200``, round 14) or on the main data
+``utt-600`` and ``utt-speed1``, round 13; ``utt-900``, ``utt-1800``, ``utt-std3-900``, round 15), on both
+(``mix-600``, ``mix-1200``, round 14) or on the main data
 (``cont``, the control); the runs resume exactly. ``report`` measures the shipped model and every finished run on
-round 11's validation speech (ten seeds, the default take) and on the held-out readers' clips (``sdt evaluate``),
-applies the rules written before the runs (:func:`checks`, :func:`choose`) and writes ``WORK/rest_takes.json``.
+round 11's validation speech (ten seeds, the default take), on the held-out readers' clips and on the main
+data's dev split (``sdt evaluate``), applies the rules written before the runs (:func:`checks`, :func:`choose`,
+:func:`choose_dev`) and writes ``WORK/rest_takes.json``.
 """
 
 from __future__ import annotations
@@ -43,7 +45,11 @@ RUNS: dict[str, tuple[str, int, tuple[str, ...]]] = {
     # round 14: every per-utterance run moved the held-out clips faster than the speaker (speed ratio 1.18-1.32):
     # the per-utterance recordings and the main data's together
     "mix-600": ("mix", 600, ()), "mix-1200": ("mix", 1200, ()),
+    # round 15: the motion ratios on the training speaker's dev clips (the held-out readers' style draw is calmer)
+    "utt-900": ("utt", 900, ()), "utt-1800": ("utt", 1800, ()),
+    "utt-std3-900": ("utt", 900, ("loss.motion_std=3.0",)),
 }
+ROUND_15 = ("utt-900", "utt-1800", "utt-std3-900")
 ROUND_12 = ("utt", "cont")
 
 
@@ -152,11 +158,33 @@ def checks(rows: dict[str, dict], name: str) -> dict[str, bool]:
     }
 
 
+def checks_dev(rows: dict[str, dict], name: str) -> dict[str, bool]:
+    """Round 15's checks: round 12's, with the std and speed ratios on the main data's dev split."""
+    table = checks(rows, name)
+    d = rows[name]["dev"]
+    table["std ratio 0.85-1.15"] = 0.85 <= d["std_ratio"] <= 1.15
+    table["speed ratio 0.85-1.15"] = 0.85 <= d["speed_ratio"] <= 1.15
+    return table
+
+
+def choose_dev(rows: dict[str, dict]) -> dict:
+    """Round 15's rule over its own runs: :func:`choose`'s with :func:`checks_dev`."""
+    runs = [n for n in ROUND_15 if n in rows]
+    table = {n: checks_dev(rows, n) for n in runs}
+    passing = [n for n in runs if all(table[n].values())]
+    pick = None
+    if passing:
+        best = max(rows[n]["validation"]["window_std_pct"] for n in passing)
+        near = [n for n in passing if rows[n]["validation"]["window_std_pct"] >= best - 0.1]
+        pick = min(near, key=lambda n: RUNS[n][1])
+    return {"pick": pick, "passing": passing, "checks": table}
+
+
 def choose(rows: dict[str, dict], speaker: str = "utt") -> dict:
     """Round 13's rule (``speaker`` utt) and round 14's (mix): among the runs on ``speaker``'s data that pass every
     check of round 12, the highest validation wrist std; within 0.1 point of it, the one with the fewest steps.
     ``pick`` is None when none passes."""
-    runs = [n for n in rows if RUNS.get(n, ("",))[0] == speaker]
+    runs = [n for n in rows if RUNS.get(n, ("",))[0] == speaker and n not in ROUND_15]
     table = {n: checks(rows, n) for n in runs}
     passing = [n for n in runs if all(table[n].values())]
     pick = None
@@ -176,24 +204,31 @@ def report(work: Path) -> dict:
     data = work / "data"
     train_stats = ClipDataset(data, "benchmark", "train").stats
     held = JoinedClips([ClipDataset(data, "heldout", s, stats=train_stats) for s in ("train", "dev")], train_stats)
+    dev = ClipDataset(data, "benchmark", "dev", stats=train_stats)
     vae, settings = load_model(VAE), EvalSettings()
-    real = real_clips(held)
+    real, real_dev = real_clips(held), real_clips(dev)
     speech = validation_speech(work / "validation")
     models = {"shipped": DEFAULT_MODEL, **{n: work / "runs" / n / f"{n}.safetensors" for n in RUNS}}
     models = {n: m for n, m in models.items() if n in ("shipped", *ROUND_12) or m.is_file()}
     out_path = work / "rest_takes.json"
     rows: dict[str, dict] = json.loads(out_path.read_text())["rows"] if out_path.is_file() else {}
     for name, path in models.items():
-        if name in rows:
+        if name in rows and "dev" in rows[name]:
             continue
         model = load_model(path)
+        if name in rows:  # measured before the dev split was: only that
+            rows[name]["dev"] = evaluate_model(model, dev, vae, settings=settings, name=name, real=real_dev).as_dict()
+            out_path.write_text(json.dumps({"rows": rows}, indent=2))
+            continue
         row = {"validation": {k: v for k, v in measure_unseen(model, speech, SEEDS).as_dict().items()
                               if k not in ("files", "seeds")},
-               "heldout": evaluate_model(model, held, vae, settings=settings, name=name, real=real).as_dict()}
+               "heldout": evaluate_model(model, held, vae, settings=settings, name=name, real=real).as_dict(),
+               "dev": evaluate_model(model, dev, vae, settings=settings, name=name, real=real_dev).as_dict()}
         rows[name] = row
         print(name, json.dumps(row), flush=True)
         out_path.write_text(json.dumps({"rows": rows}, indent=2))
-    result = {"rows": rows, "choice": {"round 13": choose(rows, "utt"), "round 14": choose(rows, "mix")},
+    result = {"rows": rows, "choice": {"round 13": choose(rows, "utt"), "round 14": choose(rows, "mix"),
+                                       "round 15": choose_dev(rows)},
               "heldout_clips": len(held)}
     out_path.write_text(json.dumps(result, indent=2))
     return result
