@@ -13,7 +13,8 @@ fine-tunes the shipped default model with its own recipe on the per-utterance da
 (``cont``, the control); the runs resume exactly. ``report`` measures the shipped model and every finished run on
 round 11's validation speech (ten seeds, the default take), on the held-out readers' clips and on the main
 data's dev split (``sdt evaluate``), applies the rules written before the runs (:func:`checks`, :func:`choose`,
-:func:`choose_dev`) and writes ``WORK/rest_takes.json``.
+:func:`choose_dev`) and writes ``WORK/rest_takes.json``; ``card`` turns round 15's pick into the report that
+``tools/ship_default.py WORK`` ships from.
 """
 
 from __future__ import annotations
@@ -234,11 +235,58 @@ def report(work: Path) -> dict:
     return result
 
 
+def card_report(work: Path) -> Path:
+    """``WORK/motion_report.json`` for ``tools/ship_default.py`` from round 15's pick: the shipped card's runs and
+    reference rows with this round's runs added (the pick's held-out row recomputed as the card's test computes it,
+    with the model's own statistics), and ``WORK/runs/vae`` the shipped pose VAE (FTD's, unchanged)."""
+    import shutil
+
+    from sdt_core.dataset.torch_data import ClipDataset
+    from sdt_core.evaluation.report import EvalSettings, JoinedClips, evaluate_model
+    from sdt_core.formats.checkpoint import load_model
+
+    rest = json.loads((work / "rest_takes.json").read_text())
+    choice = rest["choice"]["round 15"]
+    pick = choice["pick"]
+    if pick is None:
+        raise SystemExit("round 15 picked no run: nothing to ship")
+    card = json.loads((REPO / "sdt_core" / "data" / "default_model.json").read_text())
+    model = load_model(work / "runs" / pick / f"{pick}.safetensors")
+    held = JoinedClips([ClipDataset(work / "data", "heldout", s, stats=model.speaker) for s in ("train", "dev")],
+                       model.speaker)
+    row = evaluate_model(model, held, load_model(VAE), settings=EvalSettings(), name=pick).as_dict()
+    runs = {name: {"heldout": r} for name, r in card["heldout"].items()}
+    for name in (*ROUND_12, *(n for n in RUNS if n not in ROUND_12)):
+        if name in rest["rows"]:
+            runs[name] = {"heldout": rest["rows"][name]["heldout"], "dev": rest["rows"][name]["dev"]}
+    runs[pick]["heldout"] = row
+    speaker, steps, changes = RUNS[pick]
+    timing = json.loads((work / "runs" / pick / "timing.json").read_text())
+    runs[pick].update(steps=steps, seconds=timing["seconds"],
+                      note=f"the shipped {card['model']} fine-tuned on one utterance per recording, {steps} steps"
+                           + (f" ({', '.join(changes)})" if changes else ""))
+    passing = ", ".join(choice["passing"])
+    report = {"choice": {"model": pick, "rule_met": True, "eligible": choice["passing"],
+                         "because": f"round 15's rule (docs/motion_training.md): of the runs passing every check "
+                                    f"({passing}), the highest validation wrist std"},
+              "runs": runs, "reference": card["reference"], "train_clips": len(ClipDataset(work / "data", speaker)),
+              "heldout_clips": row["clips"], "start": card["heldout"][card["model"]],
+              "command": "python experiments/rest_takes.py WORK --stage data (data-utt, train --only RUN, report, "
+                         "card) "
+                         "&& python tools/ship_default.py WORK"}
+    (work / "runs" / "vae").mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(VAE, work / "runs" / "vae" / "vae.safetensors")
+    path = work / "motion_report.json"
+    path.write_text(json.dumps(report, indent=2))
+    return path
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("work", type=Path)
     ap.add_argument("--fixtures", type=Path, default=REPO.parent / "shared" / "fixtures")
-    ap.add_argument("--stage", choices=("data", "data-utt", "data-mix", "train", "report"), required=True)
+    ap.add_argument("--stage", choices=("data", "data-utt", "data-mix", "train", "report", "card"),
+                    required=True)
     ap.add_argument("--only", choices=tuple(RUNS), help="the run to train (default: all, one after the other)")
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
@@ -251,8 +299,10 @@ def main() -> int:
     elif args.stage == "train":
         for name in [args.only] if args.only else list(RUNS):
             print(train(args.work, name), flush=True)
-    else:
+    elif args.stage == "report":
         print(json.dumps(report(args.work)["choice"], indent=2))
+    else:
+        print(card_report(args.work))
     return 0
 
 

@@ -2,8 +2,9 @@
 
     python tools/ship_default.py WORK_DIR [--model NAME [--because TEXT]] [--force]
 
-The choice is the report's (``WORK_DIR/motion_report.json``, the selection rule of ``docs/training.md``) unless
-``--model`` names another run. Before shipping, the model is measured on unseen speech with
+The choice is the report's (``WORK_DIR/motion_report.json``, the selection rule of ``docs/training.md``, or a later
+round's report in the same format, which then also names the command that made it) unless ``--model`` names
+another run. Before shipping, the model is measured on unseen speech with
 :func:`sdt_core.evaluation.unseen.measure_unseen`: the held-out readers' whole recordings (``WORK_DIR/raw_heldout``)
 and sentences spoken by espeak-ng (which the project never trains on), ten template seeds each, with the default take
 (``sdt generate``'s: a style drifting between templates) and with one template per take. It ships only if the default
@@ -139,8 +140,8 @@ def main() -> int:
         "start": report.get("start"),  # the model the fine-tuning started from, on the same held-out clips
         "training": {"config": config, "prepare_stride": PREPARE_STRIDE, "steps": entry["steps"],
                      "seconds": round(entry["seconds"]), "note": entry["note"]},
-        "command": ("python experiments/motion_training.py WORK --fixtures ../shared/fixtures "
-                    "&& python tools/ship_default.py WORK"),
+        "command": report.get("command", "python experiments/motion_training.py WORK --fixtures ../shared/fixtures "
+                                         "&& python tools/ship_default.py WORK"),
         "hardware": f"{platform.processor() or platform.machine()}, CPU only, one thread per training process",
         "torch": torch.__version__, "date": datetime.now(UTC).strftime("%Y-%m-%d"),
     }
