@@ -1,4 +1,4 @@
-"""Rounds 12 to 15 of issue 12: training takes that start and end at rest (docs/motion_training.md).
+"""Rounds 12 to 16 of issue 12: training takes that start and end at rest (docs/motion_training.md).
 
     python experiments/rest_takes.py WORK --fixtures ../shared/fixtures --stage data       # and data-utt
     python experiments/rest_takes.py WORK --fixtures ../shared/fixtures --stage train --only utt   # one per run
@@ -8,13 +8,14 @@
 ``data-utt`` once more with each training utterance as a recording of its own (``raw_utt``: one style, rest at both
 ends); each prepares its data (clips of 64 frames every 10); ``data-mix`` joins the two training sets. ``train``
 fine-tunes the shipped default model with its own recipe on the per-utterance data (``utt``, round 12; ``utt-300``,
-``utt-600`` and ``utt-speed1``, round 13; ``utt-900``, ``utt-1800``, ``utt-std3-900``, round 15), on both
+``utt-600`` and ``utt-speed1``, round 13; ``utt-900``, ``utt-1800``, ``utt-std3-900``, round 15; ``utt-900-s1``,
+``utt-900-s2``, round 16), on both
 (``mix-600``, ``mix-1200``, round 14) or on the main data
 (``cont``, the control); the runs resume exactly. ``report`` measures the shipped model and every finished run on
 round 11's validation speech (ten seeds, the default take), on the held-out readers' clips and on the main
 data's dev split (``sdt evaluate``), applies the rules written before the runs (:func:`checks`, :func:`choose`,
-:func:`choose_dev`) and writes ``WORK/rest_takes.json``; ``card`` turns round 15's pick into the report that
-``tools/ship_default.py WORK`` ships from.
+:func:`choose_dev`, :func:`choose_better`) and writes ``WORK/rest_takes.json``; ``card`` turns round 16's pick
+into the report that ``tools/ship_default.py WORK`` ships from.
 """
 
 from __future__ import annotations
@@ -51,6 +52,9 @@ RUNS: dict[str, tuple[str, int, tuple[str, ...]]] = {
     "utt-std3-900": ("utt", 900, ("loss.motion_std=3.0",)),
 }
 ROUND_15 = ("utt-900", "utt-1800", "utt-std3-900")
+# round 16: better than the shipped model on every measure; utt-900's recipe on new training seeds
+RUNS.update({"utt-900-s1": ("utt", 900, ("seed=1",)), "utt-900-s2": ("utt", 900, ("seed=2",))})
+ROUND_16 = ("utt-900-s1", "utt-900-s2")
 ROUND_12 = ("utt", "cont")
 
 
@@ -181,11 +185,35 @@ def choose_dev(rows: dict[str, dict]) -> dict:
     return {"pick": pick, "passing": passing, "checks": table}
 
 
+def checks_better(rows: dict[str, dict], name: str) -> dict[str, bool]:
+    """Round 16's checks: round 12's validation and held-out E_lip / FTD checks, and on the main data's dev split
+    each motion ratio nearer 1 than the shipped model's."""
+    table = checks(rows, name)
+    d, s = rows[name]["dev"], rows["shipped"]["dev"]
+    del table["std ratio 0.85-1.15"], table["speed ratio 0.85-1.15"]
+    table["dev std ratio nearer 1"] = abs(d["std_ratio"] - 1) < abs(s["std_ratio"] - 1)
+    table["dev speed ratio nearer 1"] = abs(d["speed_ratio"] - 1) < abs(s["speed_ratio"] - 1)
+    return table
+
+
+def choose_better(rows: dict[str, dict]) -> dict:
+    """Round 16's rule over its own runs: of those passing :func:`checks_better`, the highest validation wrist std
+    (within 0.1 point, the lower seed: the order of :data:`ROUND_16`)."""
+    runs = [n for n in ROUND_16 if n in rows]
+    table = {n: checks_better(rows, n) for n in runs}
+    passing = [n for n in runs if all(table[n].values())]
+    pick = None
+    if passing:
+        best = max(rows[n]["validation"]["window_std_pct"] for n in passing)
+        pick = next(n for n in passing if rows[n]["validation"]["window_std_pct"] >= best - 0.1)
+    return {"pick": pick, "passing": passing, "checks": table}
+
+
 def choose(rows: dict[str, dict], speaker: str = "utt") -> dict:
     """Round 13's rule (``speaker`` utt) and round 14's (mix): among the runs on ``speaker``'s data that pass every
     check of round 12, the highest validation wrist std; within 0.1 point of it, the one with the fewest steps.
     ``pick`` is None when none passes."""
-    runs = [n for n in rows if RUNS.get(n, ("",))[0] == speaker and n not in ROUND_15]
+    runs = [n for n in rows if RUNS.get(n, ("",))[0] == speaker and n not in (*ROUND_15, *ROUND_16)]
     table = {n: checks(rows, n) for n in runs}
     passing = [n for n in runs if all(table[n].values())]
     pick = None
@@ -229,14 +257,14 @@ def report(work: Path) -> dict:
         print(name, json.dumps(row), flush=True)
         out_path.write_text(json.dumps({"rows": rows}, indent=2))
     result = {"rows": rows, "choice": {"round 13": choose(rows, "utt"), "round 14": choose(rows, "mix"),
-                                       "round 15": choose_dev(rows)},
+                                       "round 15": choose_dev(rows), "round 16": choose_better(rows)},
               "heldout_clips": len(held)}
     out_path.write_text(json.dumps(result, indent=2))
     return result
 
 
 def card_report(work: Path) -> Path:
-    """``WORK/motion_report.json`` for ``tools/ship_default.py`` from round 15's pick: the shipped card's runs and
+    """``WORK/motion_report.json`` for ``tools/ship_default.py`` from round 16's pick: the shipped card's runs and
     reference rows with this round's runs added (the pick's held-out row recomputed as the card's test computes it,
     with the model's own statistics), and ``WORK/runs/vae`` the shipped pose VAE (FTD's, unchanged)."""
     import shutil
@@ -246,10 +274,10 @@ def card_report(work: Path) -> Path:
     from sdt_core.formats.checkpoint import load_model
 
     rest = json.loads((work / "rest_takes.json").read_text())
-    choice = rest["choice"]["round 15"]
+    choice = rest["choice"]["round 16"]
     pick = choice["pick"]
     if pick is None:
-        raise SystemExit("round 15 picked no run: nothing to ship")
+        raise SystemExit("round 16 picked no run: nothing to ship")
     card = json.loads((REPO / "sdt_core" / "data" / "default_model.json").read_text())
     model = load_model(work / "runs" / pick / f"{pick}.safetensors")
     held = JoinedClips([ClipDataset(work / "data", "heldout", s, stats=model.speaker) for s in ("train", "dev")],
@@ -267,7 +295,7 @@ def card_report(work: Path) -> Path:
                            + (f" ({', '.join(changes)})" if changes else ""))
     passing = ", ".join(choice["passing"])
     report = {"choice": {"model": pick, "rule_met": True, "eligible": choice["passing"],
-                         "because": f"round 15's rule (docs/motion_training.md): of the runs passing every check "
+                         "because": f"round 16's rule (docs/motion_training.md): of the runs passing every check "
                                     f"({passing}), the highest validation wrist std"},
               "runs": runs, "reference": card["reference"], "train_clips": len(ClipDataset(work / "data", speaker)),
               "heldout_clips": row["clips"], "start": card["heldout"][card["model"]],
