@@ -84,7 +84,8 @@ def test_check_setup_says_which_path_and_why(monkeypatch, fresh, tmp_path):
     assert report.summary == "generation runs with torch in Blender's Python"
     lines = "\n".join(report.findings)
     for expected in (f"numpy {np.__version__}", "torch 2.", "core Python: ", "/.venv/bin/python",
-                     f"default_model.safetensors ({_default_name()}, 4146 templates", "audio: read with soundfile",
+                     f"default_model.safetensors ({_default_name()}, {_default_templates()} templates",
+                     "audio: read with soundfile",
                      "path: torch in Blender's Python, because Blender's Python has torch"):
         assert expected in lines, expected
     monkeypatch.setenv(launch.ENV_FORCE_SUBPROCESS, "1")
@@ -110,3 +111,11 @@ def _default_name() -> str:
     from sdt_core.data import DATA_DIR
 
     return json.loads((DATA_DIR / "default_model.json").read_text())["model"]
+
+
+def _default_templates() -> int:
+    """The number of template rows of the shipped default model (its card counts its training clips)."""
+    from sdt_core.data import DEFAULT_MODEL
+    from sdt_core.formats.checkpoint import read_header
+
+    return read_header(DEFAULT_MODEL).config.num_templates

@@ -7,9 +7,11 @@ import pytest
 from addon.core_link.style_pages import ordered_rows, page_of, page_with
 from sdt_core.cli.styles import build_styles
 from sdt_core.data import DEFAULT_MODEL
+from sdt_core.formats.checkpoint import read_header
 from sdt_core.formats.style_table import read_table
 
-MEASURED = [0, 5, 1024, 2000, 3526, 4145]
+ROWS = read_header(DEFAULT_MODEL).config.num_templates
+MEASURED = [0, 5, 1024, 2000, 3526, ROWS - 1]
 
 
 @pytest.fixture(scope="module")
@@ -20,9 +22,10 @@ def table(tmp_path_factory):
 @pytest.mark.slow
 def test_every_row_is_on_a_page(table):
     rows = ordered_rows(table.num_templates, table.by_row())
-    assert rows == list(range(4146))
+    assert rows == list(range(ROWS))
     last = page_of(rows, 10_000, 6)  # past the end: the last page
-    assert last.pages == 691 and last.page == 690 and last.rows == (4140, 4141, 4142, 4143, 4144, 4145)
+    pages = -(-ROWS // 6)
+    assert last.pages == pages and last.page == pages - 1 and last.rows == tuple(range(6 * (pages - 1), ROWS))
     page = page_with(rows, 3526, 6)
     assert 3526 in page_of(rows, page, 6).rows and page_of(rows, page, 6).rows[0] > 1023
 
@@ -31,9 +34,9 @@ def test_every_row_is_on_a_page(table):
 def test_sorted_and_filtered(table):
     by_row = table.by_row()
     high = ordered_rows(table.num_templates, by_row, "HEIGHT")
-    assert len(high) == 4146 and sorted(high[:6]) == MEASURED  # measured rows first, highest hands first
+    assert len(high) == ROWS and sorted(high[:6]) == MEASURED  # measured rows first, highest hands first
     assert [by_row[r].height for r in high[:6]] == sorted((by_row[r].height for r in MEASURED), reverse=True)
-    assert high[6:] == [r for r in range(4146) if r not in MEASURED]
+    assert high[6:] == [r for r in range(ROWS) if r not in MEASURED]
     word = by_row[3526].name.split()[0]  # "low", "mid" or "high"
     found = ordered_rows(table.num_templates, by_row, "ROW", word)
     assert 3526 in found and all(word in by_row[r].name for r in found)

@@ -72,7 +72,8 @@ def test_table_is_built_once_and_grows(tmp_path, monkeypatch):
     folder = build_styles(DEFAULT_MODEL, [3526, 1024])
     assert folder == style_folder(DEFAULT_MODEL) and folder.parent == tmp_path / "styles"
     table = read_table(folder)
-    assert table.num_templates == 4146 and [m.row for m in table.rows] == [1024, 3526]
+    assert table.num_templates == load_model(DEFAULT_MODEL).num_templates
+    assert [m.row for m in table.rows] == [1024, 3526]
     assert thumbnail_path(folder, 3526).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     build_styles(DEFAULT_MODEL, [0])  # a later run adds rows to the same table
     grown = read_table(folder)
