@@ -2,7 +2,7 @@
 
 The probe is the first :data:`PROBE_FRAMES` frames (4.3 s at 15 fps) of the shipped demo speech, so the same
 model always gives the same measures. The audio encoder runs once; the template rows then go through the UNet
-in batches (the encoder's features do not depend on the template), which makes all 4,146 rows of the default
+in batches (the encoder's features do not depend on the template), which makes all 3,585 rows of the default
 model a matter of seconds on a CPU rather than the minutes a row-by-row generation would take.
 """
 
@@ -39,7 +39,7 @@ def probe_batches(model: SDTModel, rows: Sequence[int] | None = None, *,
                   frames: int = PROBE_FRAMES) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """The probe's motion, a batch of rows at a time -> (rows ``(B,)``, neck-relative pixels ``(B, frames, 121, 2)``).
 
-    ``rows``: the template rows to probe (all of the table when None). A batch at a time, because all 4,146 rows
+    ``rows``: the template rows to probe (all of the table when None). A batch at a time, because all 3,585 rows
     at once would be half a gigabyte of keypoints.
     """
     generator = model.require_generator()
