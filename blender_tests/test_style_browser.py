@@ -1,4 +1,4 @@
-"""The style browser on the default model's 4,146 rows: every row on a page (beyond 1023 too), measured rows with
+"""The style browser on the default model's 3,585 rows: every row on a page (beyond 1023 too), measured rows with
 their names and thumbnails (``sdt styles`` run by the add-on in the core's Python), picked and kept as favourites.
 
 The style table goes to a temporary cache folder ($SDT_CACHE_DIR), never the user's; four rows are measured, which
@@ -17,7 +17,7 @@ from test_addon import AddonTestCase
 
 from addon.ui import style_browser, styles
 
-ROWS = (0, 1024, 3526, 4145)
+ROWS = (0, 1024, 3526, 3584)
 
 
 def temporary_cache(test) -> Path:
@@ -37,9 +37,9 @@ class StyleBrowserTest(AddonTestCase):
         cache = temporary_cache(self)
         context = bpy.context
         settings = context.scene.sdt
-        settings.model_path = ""  # the shipped default model: 4,146 rows
+        settings.model_path = ""  # the shipped default model: 3,585 rows
         count = styles.template_rows(styles.model_file(context))
-        assert count == 4146, count
+        assert count == 3585, count
         # before measuring: every row is listed by number, and "go to row" finds a row beyond 1023
         assert style_browser.browser_rows(context) == list(range(count))
         settings.style_goto = 3526
@@ -77,6 +77,6 @@ class StyleBrowserTest(AddonTestCase):
         with self.assertRaises(RuntimeError):  # beyond the table: an error, nothing changed
             bpy.ops.sdt.style_pick(row=count)
         assert settings.template_index == 3526
-        assert bpy.ops.sdt.style_add(row=4145) == {"FINISHED"}
+        assert bpy.ops.sdt.style_add(row=3584) == {"FINISHED"}
         assert [(f.name, f.row) for f in settings.favourites] == [
-            (f"4145: {style_browser.style_name(context, 4145)}", 4145)]
+            (f"3584: {style_browser.style_name(context, 3584)}", 3584)]

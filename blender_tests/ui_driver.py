@@ -611,7 +611,7 @@ def _browser_and_character():
 
     os.environ["SDT_CACHE_DIR"] = str(TMP / "cache")
     settings = bpy.context.scene.sdt
-    settings.model_path = ""  # the shipped default model: 4,146 rows
+    settings.model_path = ""  # the shipped default model: 3,585 rows
     ticks = 0
     with _override():
         out = bpy.ops.sdt.measure_styles("INVOKE_DEFAULT", rows="1024,3526")

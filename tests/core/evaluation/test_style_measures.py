@@ -16,7 +16,7 @@ from sdt_core.formats.checkpoint import load_model
 from sdt_core.formats.style_table import read_table, style_folder, thumbnail_path
 from sdt_core.inference.style_probe import PROBE_FRAMES, probe_batches
 
-ROWS = (0, 1024, 3526, 4145)  # beyond the old cap of 1023, and the table's last row
+ROWS = (0, 1024, 3526, 3584)  # beyond the old cap of 1023, and the table's last row (3,585 rows)
 
 
 @pytest.fixture(scope="module")
