@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -174,15 +175,7 @@ def checks_dev(rows: dict[str, dict], name: str) -> dict[str, bool]:
 
 def choose_dev(rows: dict[str, dict]) -> dict:
     """Round 15's rule over its own runs: :func:`choose`'s with :func:`checks_dev`."""
-    runs = [n for n in ROUND_15 if n in rows]
-    table = {n: checks_dev(rows, n) for n in runs}
-    passing = [n for n in runs if all(table[n].values())]
-    pick = None
-    if passing:
-        best = max(rows[n]["validation"]["window_std_pct"] for n in passing)
-        near = [n for n in passing if rows[n]["validation"]["window_std_pct"] >= best - 0.1]
-        pick = min(near, key=lambda n: RUNS[n][1])
-    return {"pick": pick, "passing": passing, "checks": table}
+    return _pick(rows, [n for n in ROUND_15 if n in rows], checks_dev, lambda n: RUNS[n][1])
 
 
 def checks_better(rows: dict[str, dict], name: str) -> dict[str, bool]:
@@ -199,14 +192,7 @@ def checks_better(rows: dict[str, dict], name: str) -> dict[str, bool]:
 def choose_better(rows: dict[str, dict]) -> dict:
     """Round 16's rule over its own runs: of those passing :func:`checks_better`, the highest validation wrist std
     (within 0.1 point, the lower seed: the order of :data:`ROUND_16`)."""
-    runs = [n for n in ROUND_16 if n in rows]
-    table = {n: checks_better(rows, n) for n in runs}
-    passing = [n for n in runs if all(table[n].values())]
-    pick = None
-    if passing:
-        best = max(rows[n]["validation"]["window_std_pct"] for n in passing)
-        pick = next(n for n in passing if rows[n]["validation"]["window_std_pct"] >= best - 0.1)
-    return {"pick": pick, "passing": passing, "checks": table}
+    return _pick(rows, [n for n in ROUND_16 if n in rows], checks_better, ROUND_16.index)
 
 
 def choose(rows: dict[str, dict], speaker: str = "utt") -> dict:
@@ -214,13 +200,19 @@ def choose(rows: dict[str, dict], speaker: str = "utt") -> dict:
     check of round 12, the highest validation wrist std; within 0.1 point of it, the one with the fewest steps.
     ``pick`` is None when none passes."""
     runs = [n for n in rows if RUNS.get(n, ("",))[0] == speaker and n not in (*ROUND_15, *ROUND_16)]
-    table = {n: checks(rows, n) for n in runs}
+    return _pick(rows, runs, checks, lambda n: RUNS[n][1])
+
+
+def _pick(rows: dict[str, dict], runs: list[str], check: Callable[[dict[str, dict], str], dict[str, bool]],
+          tie: Callable[[str], int]) -> dict:
+    """Of ``runs`` passing every ``check``, the highest validation wrist std; within 0.1 point of it, the lowest
+    ``tie``. ``pick`` is None when none passes."""
+    table = {n: check(rows, n) for n in runs}
     passing = [n for n in runs if all(table[n].values())]
     pick = None
     if passing:
         best = max(rows[n]["validation"]["window_std_pct"] for n in passing)
-        near = [n for n in passing if rows[n]["validation"]["window_std_pct"] >= best - 0.1]
-        pick = min(near, key=lambda n: RUNS[n][1])
+        pick = min((n for n in passing if rows[n]["validation"]["window_std_pct"] >= best - 0.1), key=tie)
     return {"pick": pick, "passing": passing, "checks": table}
 
 
