@@ -208,13 +208,14 @@ class GenerateTest(AddonTestCase):
 
     def test_templates_differ_and_seeds_repeat(self):
         """Two templates give different takes; the same seed gives the same take; names never collide; a random
-        take holds one row, or drifts from row to row (the default)."""
+        take holds one row, or drifts from row to row (the default; here every ~1.5 s, since the default ~4 s hold
+        can outlast this 4 s speech)."""
         obj = self.load_character()
         takes = []
         runs = ({"take_mode": "TEMPLATE", "template_index": 0}, {"take_mode": "TEMPLATE", "template_index": 1},
                 {"take_mode": "RANDOM", "seed": 5, "style_drift": False},
                 {"take_mode": "RANDOM", "seed": 5, "style_drift": False},
-                {"take_mode": "RANDOM", "seed": 5, "style_drift": True})
+                {"take_mode": "RANDOM", "seed": 5, "style_drift": True, "drift_hold": 1.5})
         with _Captured() as cap:
             for settings in runs:
                 assert self.generate(**settings) == {"FINISHED"}
@@ -224,7 +225,7 @@ class GenerateTest(AddonTestCase):
         assert names[2].startswith("arctic_a0007 row "), names
         assert names[2].endswith(" seed 5"), names
         assert names[3] == names[2] + ".001", names  # the same take again: a new action, nothing replaced
-        assert names[4] == "arctic_a0007 drift seed 5", names
+        assert names[4] == "arctic_a0007 drift 1.5 seed 5", names
         assert [t.track.name for t in take_tracks.find_takes(obj)] == names  # each take kept on its own track
         lifted = cap.lifted
         assert np.abs(lifted[0].wrist - lifted[1].wrist).max() > 1e-3
@@ -237,10 +238,16 @@ class GenerateTest(AddonTestCase):
         assert c.keys() == d.keys()
         # the same take bakes to the same keys up to float32 noise of the visual-keying decomposition (~1e-5)
         assert max(np.abs(c[k] - d[k]).max() for k in c) < 1e-4
-        # the drift starts at the seed's row and then moves on to others
+        # the drift starts at the seed's row and then moves on to others (its record keeps the rows and change
+        # times); the baked take then differs from the one-template take. (Not frame by frame from the first
+        # change on only: the lifting sizes the arms and smooths over the whole take.)
         assert len(lifted[4].wrist) == len(lifted[2].wrist)
-        start, whole = (np.abs(lifted[4].wrist[:n] - lifted[2].wrist[:n]).max() for n in (20, None))
-        assert start < 0.5 * whole, (start, whole)
+        drift = take_tracks.TakeRecord.of(takes[4]).template
+        assert drift["rows"][0] == take_tracks.TakeRecord.of(takes[2]).template["row"], drift
+        assert len(drift["rows"]) >= 2, drift
+        assert drift["rows"][1] != drift["rows"][0], drift
+        assert 0 < drift["changes_s"][0] < lifted[4].num_frames / bpy.context.scene.render.fps, drift
+        assert np.abs(lifted[4].wrist - lifted[2].wrist).max() > 1e-3
 
 
 class ErrorTest(AddonTestCase):
