@@ -209,12 +209,18 @@ def sdt(*args: str) -> None:
     subprocess.run([sys.executable, "-m", "sdt_core", *args], check=True, env=env)
 
 
-def build(work: Path, speech: Path) -> None:
-    from sdt_core.synthetic.build import build_benchmark, default_speech_files
+def training_readers(speech: Path) -> list[str]:
+    """The LibriSpeech readers of the fixtures under ``speech`` that are not held out, in id order."""
+    from sdt_core.synthetic.build import default_speech_files
 
-    files = default_speech_files(speech)
-    readers = sorted({Path(f).name.split("-")[0] for f in files})
-    main = [r for r in readers if r not in HELD_OUT]
+    readers = sorted({Path(f).name.split("-")[0] for f in default_speech_files(speech)})
+    return [r for r in readers if r not in HELD_OUT]
+
+
+def build(work: Path, speech: Path) -> None:
+    from sdt_core.synthetic.build import build_benchmark
+
+    main = training_readers(speech)
     if not (work / "raw_main" / "styles.json").is_file():
         build_benchmark(work / "raw_main", seed=0, speakers=main, fixtures_root=speech, progress=True)
     if not (work / "raw_heldout" / "styles.json").is_file():

@@ -31,7 +31,7 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "experiments"))
 
 from drift_hold import SEEDS, validation_speech  # noqa: E402
-from motion_training import BASE, HELD_OUT, STRIDE, build, sdt, train_one  # noqa: E402
+from motion_training import BASE, STRIDE, build, sdt, train_one, training_readers  # noqa: E402
 
 from sdt_core.data import DEFAULT_MODEL  # noqa: E402
 
@@ -51,21 +51,19 @@ RUNS: dict[str, tuple[str, int, tuple[str, ...]]] = {
     # round 15: the motion ratios on the training speaker's dev clips (the held-out readers' style draw is calmer)
     "utt-900": ("utt", 900, ()), "utt-1800": ("utt", 1800, ()),
     "utt-std3-900": ("utt", 900, ("loss.motion_std=3.0",)),
+    # round 16: better than the shipped model on every measure; utt-900's recipe on new training seeds
+    "utt-900-s1": ("utt", 900, ("seed=1",)), "utt-900-s2": ("utt", 900, ("seed=2",)),
 }
-ROUND_15 = ("utt-900", "utt-1800", "utt-std3-900")
-# round 16: better than the shipped model on every measure; utt-900's recipe on new training seeds
-RUNS.update({"utt-900-s1": ("utt", 900, ("seed=1",)), "utt-900-s2": ("utt", 900, ("seed=2",))})
-ROUND_16 = ("utt-900-s1", "utt-900-s2")
 ROUND_12 = ("utt", "cont")
+ROUND_15 = ("utt-900", "utt-1800", "utt-std3-900")
+ROUND_16 = ("utt-900-s1", "utt-900-s2")
 
 
 def build_utterances(work: Path, fixtures: Path) -> None:
     """The training readers' utterances, each a recording of its own, prepared as speaker ``utt``."""
-    from sdt_core.synthetic.build import build_benchmark, default_speech_files
+    from sdt_core.synthetic.build import build_benchmark
 
-    files = default_speech_files(fixtures)
-    readers = sorted({Path(f).name.split("-")[0] for f in files})
-    main = [r for r in readers if r not in HELD_OUT]
+    main = training_readers(fixtures)
     raw = work / "raw_utt"
     if not (raw / "styles.json").is_file():
         # videos longer than max_video_seconds are split between utterances: at 0.5 s every utterance is one
@@ -109,7 +107,7 @@ def build_mix(work: Path) -> None:
     (out / "stats.json").write_text(json.dumps(stats, indent=1))
 
 
-def utterance_vae(work: Path, speaker: str = "utt") -> Path:
+def code_table_vae(work: Path, speaker: str) -> Path:
     """The shipped pose VAE with its code table made anew for the training clips of ``speaker`` (template-VAE's
     templates are the VAE's codes of the training clips, one row per clip): the same encoder, so the templates the
     shipped generator learned to read mean the same."""
@@ -139,7 +137,7 @@ def utterance_vae(work: Path, speaker: str = "utt") -> Path:
 
 def train(work: Path, name: str) -> Path:
     speaker, steps, changes = RUNS[name]
-    vae = utterance_vae(work, speaker) if speaker != "benchmark" else VAE
+    vae = code_table_vae(work, speaker) if speaker != "benchmark" else VAE
     sets = [*BASE, *[f"--set={s}" for s in RECIPE], f"--set=data.root={work / 'data'}",
             f"--set=data.speaker={speaker}", f"--set=init_from={DEFAULT_MODEL}", f"--set=vae_checkpoint={vae}",
             f"--set=feature_cache={work / f'features_{speaker}.pt'}"]
@@ -271,12 +269,14 @@ def card_report(work: Path) -> Path:
     if pick is None:
         raise SystemExit("round 16 picked no run: nothing to ship")
     card = json.loads((REPO / "sdt_core" / "data" / "default_model.json").read_text())
+    if card["model"] == pick:  # the card would name the pick as its own start
+        raise SystemExit(f"{pick} is already the shipped model: its report was made before it shipped")
     model = load_model(work / "runs" / pick / f"{pick}.safetensors")
     held = JoinedClips([ClipDataset(work / "data", "heldout", s, stats=model.speaker) for s in ("train", "dev")],
                        model.speaker)
     row = evaluate_model(model, held, load_model(VAE), settings=EvalSettings(), name=pick).as_dict()
     runs = {name: {"heldout": r} for name, r in card["heldout"].items()}
-    for name in (*ROUND_12, *(n for n in RUNS if n not in ROUND_12)):
+    for name in RUNS:
         if name in rest["rows"]:
             runs[name] = {"heldout": rest["rows"][name]["heldout"], "dev": rest["rows"][name]["dev"]}
     runs[pick]["heldout"] = row
@@ -292,8 +292,7 @@ def card_report(work: Path) -> Path:
               "runs": runs, "reference": card["reference"], "train_clips": len(ClipDataset(work / "data", speaker)),
               "heldout_clips": row["clips"], "start": card["heldout"][card["model"]],
               "command": "python experiments/rest_takes.py WORK --stage data (data-utt, train --only RUN, report, "
-                         "card) "
-                         "&& python tools/ship_default.py WORK"}
+                         "card) && python tools/ship_default.py WORK"}
     (work / "runs" / "vae").mkdir(parents=True, exist_ok=True)
     shutil.copyfile(VAE, work / "runs" / "vae" / "vae.safetensors")
     path = work / "motion_report.json"
