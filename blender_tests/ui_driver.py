@@ -19,7 +19,7 @@ Checks (one ``PASS``/``FAIL`` line each, then ``ui tests: N passed, M failed``; 
 3. Esc (a simulated ESC press), and the panel's Cancel, while the worker runs: the worker's process group is gone,
    nothing changed, the status text and the panel's progress are cleared; Cancel pressed at once, while the core
    is being started, ends the run too and cancels the job that starts late;
-3c. a 40 s take: the bake runs in the window's timer over several slices with progress between them (one undo
+3c. a 120 s take: the bake runs in the window's timer over several slices with progress between them (one undo
    removes it); the same take with Esc pressed right after the first bake slice that made its action (half
    made): cancelled with no slice after it, nothing changed;
 4. an unreadable audio file in modal mode: an error is reported and nothing changed;
@@ -66,6 +66,9 @@ SOURCE = REPO / "sdt_core" / "data" / "demo_speech.wav"
 ARMATURE = default_character.NAME
 CLIP_S = 4.0
 LONG_CLIP_S = 40.0  # the cancelled runs: long enough that the take cannot end between two ticks of a loaded machine
+# the bake in slices: on the quiet machine (2026-12-25) a 40 s take's bake fitted in 2 slices of 0.05 s, under the 3
+# the check asks for; a 120 s take's took 4
+BAKE_CLIP_S = 120.0
 FPS = 24
 START = 11
 TICK_S = 0.05
@@ -306,6 +309,7 @@ def setup() -> None:
     blender_compat.assign_action(obj, prior)
     numbers["clip"] = str(clip)
     numbers["long_clip"] = str(tiled_wav(SOURCE, LONG_CLIP_S, TMP / "ui_long_clip.wav"))
+    numbers["bake_clip"] = str(tiled_wav(SOURCE, BAKE_CLIP_S, TMP / "ui_bake_clip.wav"))
 
 
 # --- the steps -------------------------------------------------------------------------------------------------
@@ -393,8 +397,9 @@ def _cancel_while_running(how: str, base: dict):
 
 
 def _bake_in_slices(base: dict):
-    """A 40 s take baked in the window: the bake spreads over the timer's ticks (the window redraws between its
+    """A 120 s take baked in the window: the bake spreads over the timer's ticks (the window redraws between its
     slices); then the same take again with Esc pressed after the first slice: nothing changes."""
+    bpy.context.scene.sdt.audio_path = numbers["bake_clip"]
     out, _ = _invoke()
     if not check("bake in slices: invoke returns RUNNING_MODAL", out == {"RUNNING_MODAL"}, str(out)):
         return
@@ -405,7 +410,7 @@ def _bake_in_slices(base: dict):
     numbers.update(bake_slices=len(slices), bake_slice_longest_s=round(max(d for _, d in slices), 3) if slices
                    else None, bake_slice_gap_median_s=round(sorted(gaps)[len(gaps) // 2], 3) if gaps else None,
                    bake_progress=[p[3] for p in OBS.progress if p[0] == "baking"])
-    check("bake in slices: the 40 s take was baked over several timer ticks, with progress between them",
+    check("bake in slices: the 120 s take was baked over several timer ticks, with progress between them",
           OBS.ended == "FINISHED" and len(slices) >= 3
           and len({p[3] for p in OBS.progress if p[0] == "baking"}) >= 2,
           f"ended {OBS.ended}; {len(slices)} slices, longest {numbers['bake_slice_longest_s']} s, median gap "
@@ -414,8 +419,8 @@ def _bake_in_slices(base: dict):
         bpy.ops.ed.undo()
     yield 1.5
     check("bake in slices: one undo removes the take", snapshot() == base, _diff(base, snapshot()))
-    # the undo also put back the panel's audio as the setup had it (the 4 s clip, baked in one slice): the 40 s one
-    bpy.context.scene.sdt.audio_path = numbers["long_clip"]
+    # the undo also put back the panel's audio as the setup had it (the 4 s clip, baked in one slice): the 120 s one
+    bpy.context.scene.sdt.audio_path = numbers["bake_clip"]
     try:
         out, _ = _invoke()
         OBS.esc_in_bake = set(base["actions"])  # after _invoke's reset; the bake comes on a later tick
