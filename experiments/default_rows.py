@@ -1,0 +1,102 @@
+"""Round 17: the default take draws its rows from the livelier part of the template table (docs/motion_training.md).
+
+    python experiments/default_rows.py OUT_DIR [--model FILE]
+
+The default take (``drift``) draws each row uniformly from the whole table. The table holds one code per training
+clip, and many of the shipped model's clips are the start or end of an utterance, where the speaker rests: a take
+that draws such a row is a calm one. This round measures, on the validation speech of round 11
+(``drift_hold.validation_speech``: 27 files that neither card set contains, ten template seeds, the default drift),
+the default take drawing from three sets of rows, ordered by the style browser's gesture size (``sdt styles``'
+probe: each row's wrist spread on the first 4.3 s of the demo speech, ``evaluation.style_measures``):
+
+* ``all``: every row (as shipped);
+* ``upper2``: the rows above the lowest third of sizes (the browser's "medium" and "broad");
+* ``upper1``: the rows of the highest third ("broad").
+
+**The rule, written before the runs:** among the sets whose takes keep the wrist gap between seeds >= 10 %, the
+share of velocity power above 4 Hz <= 0.1 and the lip r >= 0.6, the one with the highest within-4 s wrist std;
+within 0.1 point of it, the set with more rows. If that is not ``all``, the card is measured with it
+(``tools/ship_default.py``'s measures: espeak-ng and the held-out readers' recordings, ten seeds) and it becomes the
+default draw if it meets every product target the shipped default meets now; its figures are reported whatever
+they are.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "experiments"))
+
+from drift_hold import SEEDS, validation_speech  # noqa: E402
+
+from sdt_core.evaluation.style_measures import measure_motion  # noqa: E402
+from sdt_core.evaluation.unseen import measure_unseen  # noqa: E402
+from sdt_core.formats.checkpoint import load_model  # noqa: E402
+from sdt_core.inference.style_probe import probe_batches  # noqa: E402
+from sdt_core.inference.template_choice import TemplateChoice  # noqa: E402
+from sdt_core.models.sdt import SDTModel  # noqa: E402
+
+SETS = {"all": 0.0, "upper2": 1 / 3, "upper1": 2 / 3}  # name -> the size quantile the set starts above
+
+
+def row_sizes(model: SDTModel) -> np.ndarray:
+    """Every row's probe gesture size (shoulder widths), in row order."""
+    sizes = np.zeros(model.num_templates)
+    for part, motion in probe_batches(model):
+        sizes[part] = measure_motion(motion)[2]
+    return sizes
+
+
+def restricted(model: SDTModel, rows: np.ndarray) -> SDTModel:
+    """A copy of ``model`` whose template table is only ``rows`` (a draw from it is a draw from those rows)."""
+    other = copy.deepcopy(model)
+    bank = other.require_templates()
+    with torch.no_grad():
+        bank.table = torch.nn.Parameter(bank.table.detach()[torch.from_numpy(rows)].clone(), requires_grad=False)
+    return other
+
+
+def choose(figures: dict[str, dict], counts: dict[str, int]) -> str:
+    ok = {k: f for k, f in figures.items() if f["wrist_gap_pct"] >= 10 and f["high_share"] <= 0.1
+          and f["lip_energy_r"] >= 0.6}
+    if not ok:
+        raise SystemExit("no set keeps the gap, the smoothness and the lips")
+    best = max(f["window_std_pct"] for f in ok.values())
+    return max((k for k, f in ok.items() if f["window_std_pct"] >= best - 0.1), key=lambda k: counts[k])
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--model", type=Path, default=REPO / "sdt_core" / "data" / "default_model.safetensors")
+    args = ap.parse_args()
+    files = validation_speech(args.out / "speech")
+    model = load_model(args.model)
+    sizes = row_sizes(model)
+    figures: dict[str, dict] = {}
+    counts: dict[str, int] = {}
+    for name, q in SETS.items():
+        rows = np.flatnonzero(sizes > np.quantile(sizes, q)) if q else np.arange(sizes.size)
+        counts[name] = int(rows.size)
+        f = measure_unseen(restricted(model, rows), files, SEEDS, template=TemplateChoice("drift")).as_dict()
+        figures[name] = {k: v for k, v in f.items() if k not in ("files", "seeds")}
+        print(name, rows.size, json.dumps(figures[name]), flush=True)
+    pick = choose(figures, counts)
+    print(f"rule picks {pick}", flush=True)
+    (args.out / "default_rows.json").write_text(json.dumps(
+        {"sizes": {"min": sizes.min(), "q33": float(np.quantile(sizes, 1 / 3)),
+                   "q67": float(np.quantile(sizes, 2 / 3)), "max": sizes.max()},
+         "counts": counts, "figures": figures, "pick": pick}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
