@@ -1,6 +1,10 @@
 """Round 17: the default take draws its rows from the livelier part of the template table (docs/motion_training.md).
 
-    python experiments/default_rows.py OUT_DIR [--model FILE]
+    python experiments/default_rows.py OUT_DIR [--model FILE] [--card HELDOUT_DIR]
+
+``--card`` (after the rule's run) measures the picked set's card: the espeak-ng sentences and the held-out
+readers' recordings (``HELDOUT_DIR/*.wav``, the work folder's ``raw_heldout``), ten seeds, with the whole table
+alongside as the reference, and writes ``OUT_DIR/default_rows_card.json``.
 
 The default take (``drift``) draws each row uniformly from the whole table. The table holds one code per training
 clip, and many of the shipped model's clips are the start or end of an utterance, where the speaker rests: a take
@@ -27,6 +31,7 @@ import argparse
 import copy
 import json
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -37,22 +42,13 @@ sys.path.insert(0, str(REPO / "experiments"))
 
 from drift_hold import SEEDS, validation_speech  # noqa: E402
 
-from sdt_core.evaluation.style_measures import measure_motion  # noqa: E402
-from sdt_core.evaluation.unseen import measure_unseen  # noqa: E402
+from sdt_core.evaluation.unseen import espeak_sentences, measure_unseen  # noqa: E402
 from sdt_core.formats.checkpoint import load_model  # noqa: E402
-from sdt_core.inference.style_probe import probe_batches  # noqa: E402
+from sdt_core.inference.draw_rows import row_sizes, upper_share  # noqa: E402
 from sdt_core.inference.template_choice import TemplateChoice  # noqa: E402
 from sdt_core.models.sdt import SDTModel  # noqa: E402
 
-SETS = {"all": 0.0, "upper2": 1 / 3, "upper1": 2 / 3}  # name -> the size quantile the set starts above
-
-
-def row_sizes(model: SDTModel) -> np.ndarray:
-    """Every row's probe gesture size (shoulder widths), in row order."""
-    sizes = np.zeros(model.num_templates)
-    for part, motion in probe_batches(model):
-        sizes[part] = measure_motion(motion)[2]
-    return sizes
+SHARES = {"all": 1.0, "upper2": 2 / 3, "upper1": 1 / 3}  # name -> the share of rows kept, by size
 
 
 def restricted(model: SDTModel, rows: np.ndarray) -> SDTModel:
@@ -73,18 +69,44 @@ def choose(figures: dict[str, dict], counts: dict[str, int]) -> str:
     return max((k for k, f in ok.items() if f["window_std_pct"] >= best - 0.1), key=lambda k: counts[k])
 
 
+def set_rows(sizes: np.ndarray, name: str) -> np.ndarray:
+    return np.asarray(upper_share(sizes, SHARES[name]))
+
+
+def card(out: Path, model: SDTModel, sizes: np.ndarray, heldout: list[Path]) -> int:
+    """The card's figures of the rule's pick and of the whole table, side by side."""
+    pick = json.loads((out / "default_rows.json").read_text())["pick"]
+    if not heldout:
+        raise SystemExit("no held-out recordings (*.wav) in the --card folder")
+    result: dict[str, dict] = {}
+    with tempfile.TemporaryDirectory(prefix="sdt_rows_") as tmp:
+        speech = espeak_sentences(tmp)
+        for name in dict.fromkeys(("all", pick)):
+            m = restricted(model, set_rows(sizes, name))
+            result[name] = {}
+            for label, files in (("espeak", speech), ("heldout_readers", heldout)):
+                f = measure_unseen(m, files, SEEDS, template=TemplateChoice("drift")).as_dict()
+                result[name][label] = {k: v for k, v in f.items() if k not in ("files", "seeds")}
+                print(name, label, json.dumps(result[name][label]), flush=True)
+    (out / "default_rows_card.json").write_text(json.dumps({"pick": pick, "card": result}, indent=2))
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("out", type=Path)
     ap.add_argument("--model", type=Path, default=REPO / "sdt_core" / "data" / "default_model.safetensors")
+    ap.add_argument("--card", type=Path, help="measure the pick's card; the held-out readers' recordings folder")
     args = ap.parse_args()
-    files = validation_speech(args.out / "speech")
     model = load_model(args.model)
     sizes = row_sizes(model)
+    if args.card:
+        return card(args.out, model, sizes, sorted(args.card.glob("*.wav")))
+    files = validation_speech(args.out / "speech")
     figures: dict[str, dict] = {}
     counts: dict[str, int] = {}
-    for name, q in SETS.items():
-        rows = np.flatnonzero(sizes > np.quantile(sizes, q)) if q else np.arange(sizes.size)
+    for name in SHARES:
+        rows = set_rows(sizes, name)
         counts[name] = int(rows.size)
         f = measure_unseen(restricted(model, rows), files, SEEDS, template=TemplateChoice("drift")).as_dict()
         figures[name] = {k: v for k, v in f.items() if k not in ("files", "seeds")}

@@ -1,6 +1,10 @@
 """Ship the default model chosen by a finished ``experiments/motion_training.py`` run.
 
     python tools/ship_default.py WORK_DIR [--model NAME [--because TEXT]] [--force]
+    python tools/ship_default.py WORK_DIR --remeasure --because TEXT
+
+``--remeasure`` ships nothing: it measures the shipped default file again (after a change to how its takes are
+drawn, such as ``sdt draw-rows``) and rewrites the card's unseen-speech figures and its ``draw_rows`` entry.
 
 The choice is the report's (``WORK_DIR/motion_report.json``, the selection rule of ``docs/training.md``, or a later
 round's report in the same format, which then also names the command that made it) unless ``--model`` names
@@ -19,6 +23,7 @@ of the machine that trained the model: paths in the training config are written 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import platform
 import shutil
@@ -50,19 +55,16 @@ def check_targets(figures: dict) -> list[str]:
     return missed
 
 
-def ship_model(source: Path, target: Path, name: str) -> None:
-    """Copy the run's model file to ``target``, named ``name`` inside: a run continued from another
-    (``from_run``) kept the name it started with, and the add-on shows the file's own name."""
+def ship_model(source: Path, target: Path, name: str, draw_rows: list[int] | None) -> None:
+    """Write the run's model file to ``target``, named ``name`` inside (a run continued from another
+    (``from_run``) kept the name it started with, and the add-on shows the file's own name), with the rows its
+    seeded takes draw from (``sdt draw-rows``'s livelier third)."""
     import dataclasses
 
-    from sdt_core.formats.checkpoint import load_model, read_header, save_model
+    from sdt_core.formats.checkpoint import read_header, save_with_config
 
-    if read_header(source).config.name == name:
-        shutil.copyfile(source, target)
-        return
-    model = load_model(source)
-    model.config = dataclasses.replace(model.config, name=name)
-    save_model(model, target)
+    config = dataclasses.replace(read_header(source).config, name=name, draw_rows=draw_rows)
+    save_with_config(source, config, target)
 
 
 def portable_paths(config: dict, work: Path) -> dict:
@@ -84,25 +86,13 @@ def portable_paths(config: dict, work: Path) -> dict:
     return {**config, **paths, "data": data}
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("work", type=Path)
-    parser.add_argument("--model", help="ship this run instead of the report's choice")
-    parser.add_argument("--because", default="", help="with --model: why that run and not the report's choice "
-                        "(written to the card)")
-    parser.add_argument("--force", action="store_true", help="ship even if a product target is missed")
-    args = parser.parse_args()
-
+def measure_card(model, held_files: list[Path]) -> dict:
+    """The card's unseen-speech figures of ``model``: espeak-ng and the held-out recordings, the default take and
+    one template, ten seeds each."""
     from sdt_core.evaluation.unseen import espeak_sentences, measure_unseen
-    from sdt_core.formats.checkpoint import load_model
     from sdt_core.inference.template_choice import TemplateChoice
     from sdt_core.inference.template_drift import DEFAULT_EASE_S, DEFAULT_HOLD_S
 
-    report = json.loads((args.work / "motion_report.json").read_text())
-    choice = args.model or report["choice"]["model"]
-    run = args.work / "runs" / choice
-    model = load_model(run / f"{choice}.safetensors")
-    held_files = sorted((args.work / "raw_heldout").glob("*.wav"))
     one = TemplateChoice("random")
     with tempfile.TemporaryDirectory(prefix="sdt_ship_") as tmp:
         speech = espeak_sentences(tmp)
@@ -111,15 +101,63 @@ def main() -> int:
     held = measure_unseen(model, held_files, SEEDS).as_dict()
     held_one = measure_unseen(model, held_files, SEEDS, template=one).as_dict()
     missed = [f"espeak-ng: {m}" for m in check_targets(espeak)] + [f"held-out: {m}" for m in check_targets(held)]
-    print(json.dumps({"model": choice, "take": str(TemplateChoice()), "hold_s": DEFAULT_HOLD_S, "espeak": espeak,
-                      "heldout_readers": held,
-                      "one_template": {"espeak": espeak_one, "heldout_readers": held_one}, "missed": missed},
-                     indent=2))
+    return {"take": str(TemplateChoice()), "hold_s": DEFAULT_HOLD_S, "ease_s": DEFAULT_EASE_S,
+            "espeak": espeak, "heldout_readers": held,
+            "one_template": {"espeak": espeak_one, "heldout_readers": held_one},
+            "targets": [list(t) for t in TARGETS], "missed": missed}
+
+
+def remeasure(work: Path, because: str) -> int:
+    """Measure the shipped default file again and rewrite the card's ``unseen`` and ``draw_rows`` entries."""
+    from sdt_core.formats.checkpoint import load_model
+
+    model = load_model(DATA / "default_model.safetensors")
+    unseen = measure_card(model, sorted((work / "raw_heldout").glob("*.wav")))
+    print(json.dumps(unseen, indent=2))
+    card_path = DATA / "default_model.json"
+    card = json.loads(card_path.read_text())
+    rows = model.config.draw_rows
+    card["unseen"] = unseen
+    card["draw_rows"] = {"rows": len(rows) if rows is not None else model.num_templates,
+                         "of": model.num_templates, "because": because,
+                         "date": datetime.now(UTC).strftime("%Y-%m-%d")}
+    card_path.write_text(json.dumps(card, indent=2) + "\n")
+    print(f"measured the shipped default again -> {card_path}")
+    return 0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("work", type=Path)
+    parser.add_argument("--model", help="ship this run instead of the report's choice")
+    parser.add_argument("--because", default="", help="with --model: why that run and not the report's choice "
+                        "(written to the card)")
+    parser.add_argument("--force", action="store_true", help="ship even if a product target is missed")
+    parser.add_argument("--remeasure", action="store_true", help="measure the shipped default file again and "
+                        "rewrite the card's unseen figures (needs --because)")
+    args = parser.parse_args()
+    if args.remeasure:
+        if not args.because:
+            parser.error("--remeasure needs --because: what changed in the shipped file")
+        return remeasure(args.work, args.because)
+
+    from sdt_core.formats.checkpoint import load_model
+    from sdt_core.inference.draw_rows import livelier_rows
+
+    report = json.loads((args.work / "motion_report.json").read_text())
+    choice = args.model or report["choice"]["model"]
+    run = args.work / "runs" / choice
+    model = load_model(run / f"{choice}.safetensors")
+    model.config = dataclasses.replace(model.config, draw_rows=livelier_rows(model))  # measured as it ships
+    held_files = sorted((args.work / "raw_heldout").glob("*.wav"))
+    unseen = measure_card(model, held_files)
+    missed = unseen["missed"]
+    print(json.dumps({"model": choice, **unseen}, indent=2))
     if missed and not args.force:
         print("not shipped: the product targets are missed (--force ships anyway)", file=sys.stderr)
         return 1
 
-    ship_model(run / f"{choice}.safetensors", DATA / "default_model.safetensors", choice)
+    ship_model(run / f"{choice}.safetensors", DATA / "default_model.safetensors", choice, model.config.draw_rows)
     shutil.copyfile(args.work / "runs" / "vae" / "vae.safetensors", DATA / "benchmark_vae.safetensors")
     config = portable_paths(json.loads((run / "config.json").read_text()), args.work)
     entry = report["runs"][choice]
@@ -132,10 +170,10 @@ def main() -> int:
         "heldout": {name: r["heldout"] for name, r in report["runs"].items()},
         "dev": {name: r["dev"] for name, r in report["runs"].items() if "dev" in r},
         "reference": report["reference"],
-        "unseen": {"take": str(TemplateChoice()), "hold_s": DEFAULT_HOLD_S, "ease_s": DEFAULT_EASE_S,
-                   "espeak": espeak, "heldout_readers": held,
-                   "one_template": {"espeak": espeak_one, "heldout_readers": held_one},
-                   "targets": [list(t) for t in TARGETS], "missed": missed},
+        "unseen": unseen,
+        "draw_rows": {"rows": len(model.config.draw_rows or []), "of": model.num_templates,
+                      "because": "the highest third by probe gesture size (sdt draw-rows; round 17)",
+                      "date": datetime.now(UTC).strftime("%Y-%m-%d")},
         "train_clips": report["train_clips"], "heldout_clips": report["heldout_clips"],
         "start": report.get("start"),  # the model the fine-tuning started from, on the same held-out clips
         "training": {"config": config, "prepare_stride": PREPARE_STRIDE, "steps": entry["steps"],

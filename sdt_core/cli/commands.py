@@ -64,6 +64,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         "pose_encoder": cfg.vae is not None, "pose_decoder": cfg.vae_decoder,
         "speaker": (cfg.speaker or {}).get("name") if cfg.speaker else None,
         "fps": cfg.audio.fps, "sample_rate": cfg.audio.sample_rate, "notes": cfg.notes,
+        "draw_rows": len(cfg.draw_rows) if cfg.draw_rows is not None else "all",
     }
     if cfg.family != "sdt":  # a baseline: its family and the family's own config
         import dataclasses
@@ -377,6 +378,10 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("-o", "--output", help="folder to write (default: the user's cache folder for this model)")
     st.add_argument("--json-progress", action="store_true", help="print progress as JSON lines")
     st.set_defaults(func=_cmd_styles)
+
+    from .draw_rows import add_parser as add_draw_rows
+
+    add_draw_rows(sub)
 
     u = sub.add_parser("usd-inspect", help="read a UsdSkel file back: prims, time codes, joints, compliance")
     u.add_argument("file", help="USD file (.usd, .usda, .usdc)")

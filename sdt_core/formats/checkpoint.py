@@ -46,6 +46,20 @@ def save_model(model: SDTModel, path: str | Path, *, half: bool = False) -> Path
     return atomic_write(path, lambda f: f.write(save(state, metadata=metadata)))
 
 
+def save_with_config(source: str | Path, config: ModelConfig, path: str | Path) -> Path:
+    """Write ``source``'s weights unchanged (same tensors, same dtypes) with ``config`` as a new model file at
+    ``path``, atomically. ``config`` must describe the same tensors (it is checked as any stored config is)."""
+    header = read_header(source)
+    try:
+        state = load_file(str(header.path))
+    except (SafetensorError, OSError) as exc:
+        raise CheckpointError(f"{header.path}: cannot read the weights: {exc}") from exc
+    check_fit(config, {k: (tuple(v.shape), v.is_floating_point()) for k, v in state.items()}, Path(path))
+    metadata = {"format": FORMAT_NAME, "format_version": str(FORMAT_VERSION),
+                "config": json.dumps(config.to_dict())}
+    return atomic_write(Path(path), lambda f: f.write(save(state, metadata=metadata)))
+
+
 @dataclass(frozen=True)
 class CheckpointHeader:
     """What a checkpoint says about itself, read without loading the weights."""

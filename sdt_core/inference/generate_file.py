@@ -100,7 +100,7 @@ def generate_take(model: SDTModel, audio_path: str | Path, *, template: Template
     seed = new_seed() if seed is None else int(seed)
     choice = template or TemplateChoice()
     table = model.template_table().numpy() if model.templates is not None else None
-    resolved = resolve_template(choice, table, model.template_dim, seed)
+    resolved = resolve_template(choice, table, model.template_dim, seed, model.config.draw_rows)
     noise, description = None, resolved.record(info.duration)
     if temperature is not None and not (is_stochastic(model) and temperature > 0):
         raise ConfigError(f"temperature {temperature}: it must be positive and applies only to a stochastic model "

@@ -9,6 +9,7 @@ see :mod:`.template_drift`).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -16,7 +17,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import TemplateError
-from .template_drift import DEFAULT_EASE_S, DEFAULT_HOLD_S, TemplateDrift, check_drift
+from .template_drift import DEFAULT_EASE_S, DEFAULT_HOLD_S, TemplateDrift, check_drift, check_pool
 
 Kind = Literal["random", "row", "blend", "vector", "normal", "drift"]
 KINDS: tuple[str, ...] = ("random", "row", "blend", "vector", "normal", "drift")
@@ -114,12 +115,15 @@ def _read_vector(path: str, dim: int) -> np.ndarray:
     return vec
 
 
-def resolve_template(choice: TemplateChoice, table: np.ndarray | None, dim: int, seed: int) -> ResolvedTemplate:
+def resolve_template(choice: TemplateChoice, table: np.ndarray | None, dim: int, seed: int,
+                     draw_rows: Sequence[int] | None = None) -> ResolvedTemplate:
     """Turn a choice into a vector, deterministically from ``seed``.
 
     Args:
         table: the model's ``(N, C)`` template table, or None when it has none.
         dim: the template size C the generator takes (0: no template input).
+        draw_rows: the rows a seeded draw (``random``, ``drift``) picks from (``ModelConfig.draw_rows``); None:
+            every row. Rows named by ``row`` and ``blend`` may be any row of the table.
     """
     desc: dict[str, Any] = {"spec": str(choice), "seed": seed}
     if dim == 0:
@@ -133,13 +137,17 @@ def resolve_template(choice: TemplateChoice, table: np.ndarray | None, dim: int,
         raise TemplateError(f"template {choice} needs the model's template table, and this model has none; "
                             "use 'normal' or 'vector:FILE'")
     table = np.asarray(table, np.float32)
-    if choice.kind == "drift" and table.shape[0] == 1:  # nothing to drift to
-        return ResolvedTemplate(table[0].copy(), {**desc, "row": 0, "note": "a table of one row: no drift"})
+    pool = check_pool(None if draw_rows is None else list(draw_rows), table.shape[0])
+    if draw_rows is not None and choice.kind in ("random", "drift"):
+        desc["drawn_from"] = f"{pool.size} of {table.shape[0]} rows"
+    if choice.kind == "drift" and pool.size == 1:  # nothing to drift to
+        row = int(pool[0])
+        return ResolvedTemplate(table[row].copy(), {**desc, "row": row, "note": "one row to draw from: no drift"})
     if choice.kind == "drift":
-        drift = TemplateDrift(table, seed, choice.hold_s, choice.ease_s)
+        drift = TemplateDrift(table, seed, choice.hold_s, choice.ease_s, pool if draw_rows is not None else None)
         return ResolvedTemplate(table[drift.rows[0]].copy(), desc, drift)
     if choice.kind == "random":
-        row = int(rng.integers(table.shape[0]))
+        row = int(pool[rng.integers(pool.size)])
         return ResolvedTemplate(table[row].copy(), {**desc, "row": row})
     if choice.kind == "row":
         return ResolvedTemplate(table[_check_row(choice.row, table)].copy(), desc)

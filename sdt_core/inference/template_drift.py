@@ -8,7 +8,9 @@ and cross-fades to the next row over ``ease`` seconds. This module draws the row
 
 Everything follows from the seed: the first row is the row a ``random`` take of the same seed draws, each later
 row differs from the one before it, and the hold lengths are drawn from the same generator, so a take replays
-exactly from its spec and seed, however long it is and however it is cut into windows.
+exactly from its spec and seed, however long it is and however it is cut into windows. The rows are drawn from the
+model's draw rows (``ModelConfig.draw_rows``, the default model's livelier third of its table) when it names them,
+else from the whole table.
 """
 
 from __future__ import annotations
@@ -46,12 +48,14 @@ class TemplateDrift:
         table: the model's ``(N, C)`` template table (N ≥ 2).
         seed: the take's seed; ``rows[0]`` is the row ``random`` draws from it.
         hold_s, ease_s: mean hold per row and cross-fade length, in seconds.
+        pool: the rows to draw from (at least 2, distinct, each within the table); None: every row of the table.
     """
 
     table: np.ndarray
     seed: int
     hold_s: float = DEFAULT_HOLD_S
     ease_s: float = DEFAULT_EASE_S
+    pool: np.ndarray | None = None
     rows: list[int] = field(default_factory=list, init=False)
     changes_s: list[float] = field(default_factory=list, init=False)  # changes_s[k]: when rows[k + 1] takes over
 
@@ -61,17 +65,23 @@ class TemplateDrift:
         if self.table.ndim != 2 or self.table.shape[0] < 2:
             raise TemplateError(f"a drifting template needs a table of at least 2 rows, this model has "
                                 f"{self.table.shape[0] if self.table.ndim == 2 else 0}")
+        self._pool = check_pool(self.pool, self.table.shape[0])
+        if self._pool.size < 2:
+            raise TemplateError(f"a drifting template needs at least 2 rows to draw from, got {self._pool.size}")
         self._rng = np.random.default_rng(self.seed)
-        self.rows.append(int(self._rng.integers(self.table.shape[0])))  # the row 'random' draws from this seed
+        self._at = int(self._rng.integers(self._pool.size))  # position in the pool of the row 'random' draws
+        self.rows.append(int(self._pool[self._at]))
 
     def _extend_to(self, seconds: float) -> None:
         """Draw rows and changes until the last change lies beyond ``seconds``."""
-        n = self.table.shape[0]
+        pool = self._pool
+        n = pool.size
         while not self.changes_s or self.changes_s[-1] <= seconds:
             last = self.changes_s[-1] if self.changes_s else 0.0
             hold = self.hold_s * (1 + HOLD_JITTER * (2 * float(self._rng.random()) - 1))
             self.changes_s.append(last + hold)
-            self.rows.append((self.rows[-1] + 1 + int(self._rng.integers(n - 1))) % n)  # never the same row twice
+            self._at = (self._at + 1 + int(self._rng.integers(n - 1))) % n  # never the same row twice
+            self.rows.append(int(pool[self._at]))
 
     def _draw_changes(self, count: int) -> None:
         """Draw until ``count`` changes (and so ``count + 1`` rows) are known."""
@@ -96,6 +106,21 @@ class TemplateDrift:
                 "hold_s": self.hold_s, "ease_s": self.ease_s}
 
 
+def check_pool(pool: object, rows: int) -> np.ndarray:
+    """The rows a seeded draw picks from, as an int array: ``pool`` checked against a table of ``rows`` rows
+    (distinct, each within it, at least one), or every row when ``pool`` is None."""
+    if pool is None:
+        return np.arange(rows)
+    arr = np.asarray(pool)
+    if arr.ndim != 1 or arr.size == 0 or not np.issubdtype(arr.dtype, np.integer):
+        raise TemplateError(f"the rows to draw templates from must be a non-empty list of row numbers, got {pool!r}")
+    if arr.min() < 0 or arr.max() >= rows:
+        raise TemplateError(f"the rows to draw templates from must lie in 0..{rows - 1}, got {arr.min()}..{arr.max()}")
+    if np.unique(arr).size != arr.size:
+        raise TemplateError("the rows to draw templates from name a row twice")
+    return arr.astype(np.int64)
+
+
 def drift_row_at(record: dict, seconds: float) -> int | None:
     """The row a drifting take's record (:meth:`TemplateDrift.describe`: ``rows``, ``changes_s``) holds at
     ``seconds`` into the take; past the middle of a fade it is the row faded to. None when the record is not a
@@ -108,4 +133,4 @@ def drift_row_at(record: dict, seconds: float) -> int | None:
 
 
 __all__ = ["DEFAULT_EASE_S", "DEFAULT_HOLD_S", "HOLD_JITTER", "MAX_HOLD_S", "MIN_HOLD_S", "TemplateDrift",
-           "check_drift", "drift_row_at"]
+           "check_drift", "check_pool", "drift_row_at"]

@@ -111,6 +111,7 @@ class ModelConfig:
     notes: str = ""
     family: Family = "sdt"  # which model family the weights belong to (the paper's baselines besides SDT)
     family_config: Any = None  # the family's own typed config (baseline_configs.FAMILY_CONFIGS); None: sdt
+    draw_rows: list[int] | None = None  # the rows a seeded template draw picks from (`sdt draw-rows`); None: all
 
     def __post_init__(self) -> None:
         _check_types(self, "model")
@@ -122,6 +123,8 @@ class ModelConfig:
             raise ConfigError("vae_decoder is true but the config has no vae section")
         if self.speaker is not None:
             _check_speaker(self.speaker)
+        if self.draw_rows is not None:
+            _check_draw_rows(self.draw_rows, self.num_templates)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -230,6 +233,18 @@ def _check_range(label: str, value: float, lo: float, hi: float) -> None:
 def _check_points(label: str, value: int) -> None:
     """A point count between 1 and the layout's 121 (small models in tests use fewer; a take needs all 121)."""
     _check_range(label, value, 1, NUM_POINTS)
+
+
+def _check_draw_rows(rows: list[int], num_templates: int) -> None:
+    """The draw rows must be at least two distinct row numbers of the template table."""
+    if not all(isinstance(r, int) and not isinstance(r, bool) for r in rows):
+        raise ConfigError("config field 'draw_rows' must be a list of row numbers (integers)")
+    if len(rows) < 2 or len(set(rows)) != len(rows):
+        raise ConfigError(f"config field 'draw_rows' must name at least 2 distinct rows, got {len(rows)} "
+                          f"({len(set(rows))} distinct)")
+    if min(rows) < 0 or max(rows) >= num_templates:
+        raise ConfigError(f"config field 'draw_rows' names rows {min(rows)}..{max(rows)}; the template table has "
+                          f"{num_templates} rows (0..{num_templates - 1})")
 
 
 def _check_speaker(speaker: dict[str, Any]) -> None:

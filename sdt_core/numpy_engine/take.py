@@ -63,7 +63,8 @@ def generate_take(model: NumpyModel, audio_path: str | Path, *, template: Templa
     audio_path = Path(audio_path)
     speech = read_speech(audio_path, backend=audio_backend) if speech is None else speech
     seed = new_seed() if seed is None else int(seed)
-    resolved = resolve_template(template or TemplateChoice(), model.table, model.template_dim, seed)
+    resolved = resolve_template(template or TemplateChoice(), model.table, model.template_dim, seed,
+                                model.config.draw_rows)
     fps = model.config.audio.fps
     total = int(speech.duration * fps)
     report = (lambda done: progress(min(done, total), total)) if progress else None

@@ -1,6 +1,7 @@
 """The shipped default model still measures what its model card says, on readers it never heard."""
 
 import json
+import shutil
 
 import pytest
 
@@ -8,6 +9,7 @@ from sdt_core.data import DATA_DIR, DEFAULT_MODEL
 from sdt_core.dataset.prepare import PrepareConfig, prepare_speaker
 from sdt_core.dataset.torch_data import ClipDataset
 from sdt_core.evaluation.report import EvalSettings, JoinedClips, evaluate_model
+from sdt_core.evaluation.unseen import espeak_sentences, measure_unseen
 from sdt_core.formats.checkpoint import load_model
 from sdt_core.synthetic.build import build_benchmark
 from tests.conftest import FIXTURES
@@ -57,3 +59,19 @@ def test_model_card_names_no_path_of_the_training_machine():
 
     assert card["training"]["config"]["out_dir"].startswith("WORK/")
     assert not [s for s in strings(card) if s.startswith(("/", "~")) or s[1:3] == ":\\"]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed (scripts/test.sh adds it)")
+def test_unseen_speech_figures_match_the_model_card(tmp_path):
+    """The card's figures on espeak-ng's sentences (ten seeds, the default take) come out again within 2 %, and
+    the targets the card says are met are met."""
+    card = json.loads(CARD.read_text())["unseen"]
+    got = measure_unseen(load_model(DEFAULT_MODEL), espeak_sentences(tmp_path), tuple(range(10))).as_dict()
+    for key in ("window_std_pct", "speed_pct", "lip_energy_r", "wrist_gap_pct", "diversity_px"):
+        assert got[key] == pytest.approx(card["espeak"][key], rel=0.02), key
+    assert got["high_share"] == pytest.approx(card["espeak"]["high_share"], abs=0.005)
+    missed = {line.split(": ")[1].split(" =")[0] for line in card["missed"] if line.startswith("espeak-ng")}
+    for key, op, value in card["targets"]:
+        if key not in missed:
+            assert got[key] >= value if op == ">=" else got[key] <= value, key

@@ -41,7 +41,8 @@ def test_json_by_format_or_suffix(tmp_path):
     info = made.take.template_info  # the default take drifts: its rows and changes are kept
     assert load_take(made.path).template_info == {"spec": "drift", "seed": 1, "rows": info["rows"],
                                                   "changes_s": info["changes_s"], "hold_s": DEFAULT_HOLD_S,
-                                                  "ease_s": DEFAULT_EASE_S}
+                                                  "ease_s": DEFAULT_EASE_S,
+                                                  "drawn_from": "1195 of 3585 rows"}  # the livelier third
 
 
 def test_the_cache_loads_and_hashes_a_model_file_once_while_it_is_unchanged(tmp_path):

@@ -60,3 +60,16 @@ def test_impossible_requests_are_named(tmp_path):
     with pytest.raises(TemplateError, match="has none"):
         resolve_template(TemplateChoice.parse("row:0"), None, 4, 0)
     assert resolve_template(TemplateChoice.parse("row:0"), None, 0, 0).vector is None
+
+
+def test_random_draws_only_from_the_draw_rows_and_named_rows_stay_free():
+    """A random take draws from the draw rows alone and says so; row and blend may still name any row."""
+    pool = [2, 5, 7]
+    rows = {resolve_template(TemplateChoice("random"), TABLE, 4, seed, pool).description["row"] for seed in range(60)}
+    assert rows == set(pool)
+    assert resolve_template(TemplateChoice("random"), TABLE, 4, 0, pool).description["drawn_from"] == "3 of 8 rows"
+    np.testing.assert_array_equal(resolve_template(TemplateChoice.parse("row:0"), TABLE, 4, 0, pool).vector, TABLE[0])
+    assert "drawn_from" not in resolve_template(TemplateChoice.parse("row:0"), TABLE, 4, 0, pool).description
+    plain = [resolve_template(TemplateChoice("random"), TABLE, 4, s).description["row"] for s in range(20)]
+    every = [resolve_template(TemplateChoice("random"), TABLE, 4, s, range(8)).description["row"] for s in range(20)]
+    assert plain == every  # naming every row draws what no draw rows draw

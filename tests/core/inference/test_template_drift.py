@@ -128,3 +128,29 @@ def test_the_row_at_a_time_follows_the_record():
         assert drift_row_at(record, c - 1e-3) == rows[k] and drift_row_at(record, c + 1e-3) == rows[k + 1]
     assert drift_row_at({"spec": "row:3", "row": 3}, 1.0) is None
     assert drift_row_at({"rows": rows, "changes_s": changes[:-1]}, 1.0) is None
+
+
+def test_a_drift_with_draw_rows_visits_only_them_and_starts_where_random_does():
+    """With draw rows, every row of the drift is one of them (none twice in a row) and the first is the row a
+    random take of the same seed draws from them; without, the schedule is the whole table's, as before."""
+    pool = [1, 4, 6, 9, 11]
+    drift = TemplateDrift(TABLE, 5, hold_s=3.0, pool=np.array(pool))
+    drift.describe(120.0)
+    assert set(drift.rows) <= set(pool) and len(set(drift.rows)) == len(pool)
+    assert all(x != y for x, y in zip(drift.rows, drift.rows[1:], strict=False))
+    assert drift.rows[0] == resolve_template(TemplateChoice("random"), TABLE, 4, 5, pool).description["row"]
+    whole, everything = TemplateDrift(TABLE, 5, hold_s=3.0), TemplateDrift(TABLE, 5, hold_s=3.0,
+                                                                           pool=np.arange(12))
+    whole.describe(60.0)
+    everything.describe(60.0)  # naming every row draws exactly what no draw rows draw
+    assert whole.rows == everything.rows and whole.changes_s == everything.changes_s
+    record = resolve_template(TemplateChoice(), TABLE, 4, 5, pool).record(30.0)
+    assert record["drawn_from"] == "5 of 12 rows" and set(record["rows"]) <= set(pool)
+
+
+@pytest.mark.parametrize(("pool", "message"), [([3, 3], "twice"), ([0, 12], r"0\.\.11"), ([], "non-empty"),
+                                               ([2], "at least 2")])
+def test_bad_draw_rows_are_named(pool, message):
+    """Draw rows that repeat, leave the table, are empty or too few to drift between are refused by name."""
+    with pytest.raises(TemplateError, match=message):
+        TemplateDrift(TABLE, 0, pool=np.array(pool, dtype=int))
