@@ -86,7 +86,7 @@ class SDT_SceneSettings(bpy.types.PropertyGroup):
         description="The style shifts to another template every few seconds, as a speaker's posture does (the "
                     "templates are drawn from the seed); off: one template for the whole take")
     drift_hold: bpy.props.FloatProperty(
-        name="Every (s)", default=4.0, min=1.0, max=10.0, precision=1, step=50,
+        name="Every (s)", default=2.0, min=1.0, max=10.0, precision=1, step=50,
         description="Mean time in seconds the shifting style holds each template (each hold varies by ±30 %)")
     seed: bpy.props.IntProperty(
         name="Seed", default=0, min=0, max=2**31 - 1,

@@ -252,7 +252,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("-o", "--output", help="take file to write (default: next to the audio, .take.npz)")
     g.add_argument("-m", "--model", help="model file (.safetensors); default: the shipped default model")
     g.add_argument("-t", "--template", default="drift",
-                   help="drift[:HOLD_S[:EASE_S]] (a style that shifts every ~4 s, from rows drawn from the seed) | "
+                   help="drift[:HOLD_S[:EASE_S]] (a style that shifts every ~2 s, from rows drawn from the seed) | "
                    "random (one row drawn from the seed) | row:I | blend:I:J:W | vector:FILE | normal "
                    "(default: drift)")
     g.add_argument("-s", "--seed", type=int, help="seed of the take; the same audio, model and seed give the "

@@ -3,7 +3,7 @@ a style that drifts from row to row within the take.
 
 Written as a small spec string on the command line and in files:
 ``random`` | ``row:3`` | ``blend:2:5:0.25`` | ``vector:style.npy`` | ``normal`` | ``drift`` | ``drift:HOLD[:EASE]``
-(a drift holds each row ~HOLD seconds, 3 by default, and fades to the next over EASE seconds, 1 by default;
+(a drift holds each row ~HOLD seconds, 2 by default, and fades to the next over EASE seconds, 1 by default;
 see :mod:`.template_drift`).
 """
 

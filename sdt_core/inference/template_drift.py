@@ -24,7 +24,7 @@ from ..errors import TemplateError
 HOLD_JITTER = 0.3  # each hold lasts hold · U(1 − 0.3, 1 + 0.3) seconds
 MIN_HOLD_S = 1.0
 MAX_HOLD_S = 10.0  # a stretch (hold, fade and context) then stays within one 24 s generation window
-DEFAULT_HOLD_S = 4.0  # chosen on validation speech by the rule of docs/motion_training.md round 11
+DEFAULT_HOLD_S = 2.0  # chosen on validation speech by the rule of docs/motion_training.md round 11 (again in round 19)
 DEFAULT_EASE_S = 1.0
 
 

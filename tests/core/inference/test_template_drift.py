@@ -51,13 +51,13 @@ def test_spec_parses_prints_and_refuses_bad_bounds():
 
 def test_resolved_drift_records_its_rows_and_starts_at_its_first_row():
     """The resolved drift's vector is its first row; the record lists the rows and changes within the take."""
-    resolved = resolve_template(TemplateChoice.parse("drift:2"), TABLE, 4, 9)
+    resolved = resolve_template(TemplateChoice.parse("drift:2.5"), TABLE, 4, 9)
     assert resolved.drift is not None
     np.testing.assert_array_equal(resolved.vector, TABLE[resolved.drift.rows[0]])
     record = resolved.record(10.0)
-    assert record["spec"] == "drift:2" and record["seed"] == 9 and record["hold_s"] == 2.0
+    assert record["spec"] == "drift:2.5" and record["seed"] == 9 and record["hold_s"] == 2.5
     assert len(record["rows"]) == len(record["changes_s"]) + 1
-    assert max(record["changes_s"]) <= 10.0 and 3 <= len(record["changes_s"]) <= 8
+    assert max(record["changes_s"]) <= 10.0 and 3 <= len(record["changes_s"]) <= 6
     one = resolve_template(TemplateChoice(), TABLE[:1], 4, 9)  # one row: nothing to drift to
     assert one.drift is None and one.description["row"] == 0
 
