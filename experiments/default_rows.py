@@ -42,9 +42,9 @@ sys.path.insert(0, str(REPO / "experiments"))
 
 from drift_hold import SEEDS, validation_speech  # noqa: E402
 
+from sdt_core.evaluation.draw_rows import row_sizes, upper_share  # noqa: E402
 from sdt_core.evaluation.unseen import espeak_sentences, measure_unseen  # noqa: E402
 from sdt_core.formats.checkpoint import load_model  # noqa: E402
-from sdt_core.inference.draw_rows import row_sizes, upper_share  # noqa: E402
 from sdt_core.inference.template_choice import TemplateChoice  # noqa: E402
 from sdt_core.models.sdt import SDTModel  # noqa: E402
 

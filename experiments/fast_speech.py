@@ -150,10 +150,10 @@ def report(work: Path) -> dict:
     import dataclasses
 
     from sdt_core.dataset.torch_data import ClipDataset
+    from sdt_core.evaluation.draw_rows import livelier_rows
     from sdt_core.evaluation.report import EvalSettings, JoinedClips, evaluate_model, real_clips
     from sdt_core.evaluation.unseen import measure_unseen
     from sdt_core.formats.checkpoint import load_model
-    from sdt_core.inference.draw_rows import livelier_rows
 
     data = work / "data"
     train_stats = ClipDataset(data, "benchmark", "train").stats

@@ -141,8 +141,8 @@ def main() -> int:
             parser.error("--remeasure needs --because: what changed in the shipped file")
         return remeasure(args.work, args.because)
 
+    from sdt_core.evaluation.draw_rows import livelier_rows
     from sdt_core.formats.checkpoint import load_model
-    from sdt_core.inference.draw_rows import livelier_rows
 
     report = json.loads((args.work / "motion_report.json").read_text())
     choice = args.model or report["choice"]["model"]

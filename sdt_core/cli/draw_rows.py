@@ -3,7 +3,7 @@
     sdt draw-rows MODEL -o OUT [--share 0.333 | --all]
 
 Writes ``OUT``: ``MODEL``'s weights unchanged, with ``draw_rows`` in its config set to the highest ``--share`` of
-its rows by probe gesture size (:func:`sdt_core.inference.draw_rows.livelier_rows`), or cleared with ``--all``. The
+its rows by probe gesture size (:func:`sdt_core.evaluation.draw_rows.livelier_rows`), or cleared with ``--all``. The
 source file is never changed, and an existing ``OUT`` is kept unless ``--force``.
 """
 
@@ -18,8 +18,8 @@ from ..errors import SdtError
 
 
 def cmd_draw_rows(args: argparse.Namespace) -> int:
+    from ..evaluation.draw_rows import livelier_rows
     from ..formats.checkpoint import load_model, save_with_config
-    from ..inference.draw_rows import livelier_rows
 
     source, out = Path(args.model), Path(args.output)
     if out.resolve() == source.resolve():
@@ -36,7 +36,7 @@ def cmd_draw_rows(args: argparse.Namespace) -> int:
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from ..inference.draw_rows import DEFAULT_SHARE
+    from ..evaluation.draw_rows import DEFAULT_SHARE
 
     p = sub.add_parser("draw-rows", help="a copy of a model whose seeded takes (random, drift) draw from its "
                        "livelier template rows")

@@ -15,9 +15,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import TemplateError
-from ..evaluation.style_measures import measure_motion
+from ..inference.style_probe import probe_batches
 from ..models.sdt import SDTModel
-from .style_probe import probe_batches
+from .style_measures import measure_motion
 
 DEFAULT_SHARE = 1 / 3  # the highest third of the sizes: the style browser's "broad" rows
 

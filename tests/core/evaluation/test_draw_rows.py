@@ -10,8 +10,8 @@ import pytest
 from sdt_core.cli.commands import main
 from sdt_core.data import DEFAULT_MODEL
 from sdt_core.errors import ConfigError, TemplateError
+from sdt_core.evaluation.draw_rows import livelier_rows, row_sizes, upper_share
 from sdt_core.formats.checkpoint import load_model, read_header, save_with_config
-from sdt_core.inference.draw_rows import livelier_rows, row_sizes, upper_share
 from sdt_core.inference.generate_file import generate_take
 from tests.conftest import SPEECH
 
