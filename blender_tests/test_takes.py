@@ -208,13 +208,15 @@ class StyleTest(AddonTestCase):
         assert (settings.take_mode, settings.template_index) == ("TEMPLATE", drew)
         assert take.track.name.endswith(f"row {drew} seed 7"), take.track.name
         # a shifting style's seed and hold, back into the panel
-        assert self.generate(take_mode="RANDOM", seed=9, style_drift=True, drift_hold=2.0) == {"FINISHED"}
+        # (a hold other than the default 2 s, so that the take's name carries it; short, so that the 4 s speech
+        # holds a change of row)
+        assert self.generate(take_mode="RANDOM", seed=9, style_drift=True, drift_hold=1.5) == {"FINISHED"}
         drifting = takes.find_takes(obj)[-1]
-        assert drifting.track.name.endswith("drift 2 seed 9"), drifting.track.name
+        assert drifting.track.name.endswith("drift 1.5 seed 9"), drifting.track.name
         settings.take_index, settings.seed, settings.drift_hold = drifting.index, 1, 3.0
         assert bpy.ops.sdt.take_use_style() == {"FINISHED"}
         assert (settings.take_mode, settings.style_drift, settings.seed, settings.drift_hold) == ("RANDOM", True, 9,
-                                                                                                   2.0)
+                                                                                                   1.5)
         # a shifting style's favourite: the row it shows at the current frame, before and after its first change
         record = drifting.record
         fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
