@@ -45,14 +45,12 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "experiments"))
 
-from drift_hold import SEEDS, validation_speech  # noqa: E402
 from motion_training import BASE, STRIDE, sdt, train_one, training_readers  # noqa: E402
-from rest_takes import RECIPE, code_table_vae  # noqa: E402
+from rest_takes import RECIPE, Yardsticks, code_table_vae, join_speakers  # noqa: E402
 
 from sdt_core.data import DEFAULT_MODEL  # noqa: E402
 
 SPEED = 1.15
-VAE = REPO / "sdt_core" / "data" / "benchmark_vae.safetensors"
 RUNS = {"r18-uttfast-600": ("uttfast", 600), "r18-utt-600": ("utt", 600)}
 
 
@@ -76,9 +74,6 @@ def fast_fixtures(fixtures: Path, out: Path) -> Path:
 
 
 def build(work: Path, fixtures: Path) -> None:
-    import csv
-    import os
-
     from sdt_core.synthetic.build import build_benchmark
 
     root = fast_fixtures(fixtures, work / "fixtures_fast")
@@ -90,29 +85,7 @@ def build(work: Path, fixtures: Path) -> None:
     if not (data / "fast" / "stats.json").is_file():
         sdt("prepare", str(raw), "--root", str(data), "--speaker", "fast", "--stride", str(STRIDE),
             "--idle-clips", str(-(-65 // STRIDE)), "--train-fraction", "1.0", "-q")
-    out = data / "uttfast"
-    if (out / "stats.json").is_file():
-        return
-    (out / "clips" / "npz").mkdir(parents=True, exist_ok=True)
-    rows = []
-    for speaker, prefix in (("utt", ""), ("fast", "f_")):
-        with (data / speaker / "processed_137.csv").open() as f:
-            for row in csv.DictReader(f):
-                name = Path(row["pose_fn"]).name
-                target = out / "clips" / "npz" / f"{prefix}{name}"
-                if not target.exists():
-                    os.link(data / speaker / row["pose_fn"], target)
-                fn = f"clips/npz/{prefix}{name}"
-                rows.append({**row, "interval_id": prefix + row["interval_id"], "pose_fn": fn, "audio_fn": fn,
-                             "video_fn": prefix + row["video_fn"], "speaker": "uttfast"})
-    with (out / "processed_137.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    stats = json.loads((data / "utt" / "stats.json").read_text())
-    for entry in stats.values():
-        entry["name"] = "uttfast"
-    (out / "stats.json").write_text(json.dumps(stats, indent=1))
+    join_speakers(work, "uttfast", (("utt", ""), ("fast", "f_")), "utt")
 
 
 def train(work: Path, name: str) -> Path:
@@ -149,19 +122,10 @@ def choose(rows: dict[str, dict]) -> dict:
 def report(work: Path) -> dict:
     import dataclasses
 
-    from sdt_core.dataset.torch_data import ClipDataset
     from sdt_core.evaluation.draw_rows import livelier_rows
-    from sdt_core.evaluation.report import EvalSettings, JoinedClips, evaluate_model, real_clips
-    from sdt_core.evaluation.unseen import measure_unseen
     from sdt_core.formats.checkpoint import load_model
 
-    data = work / "data"
-    train_stats = ClipDataset(data, "benchmark", "train").stats
-    held = JoinedClips([ClipDataset(data, "heldout", s, stats=train_stats) for s in ("train", "dev")], train_stats)
-    dev = ClipDataset(data, "benchmark", "dev", stats=train_stats)
-    vae, settings = load_model(VAE), EvalSettings()
-    real, real_dev = real_clips(held), real_clips(dev)
-    speech = validation_speech(work / "validation")
+    yard = Yardsticks(work)
     out_path = work / "fast_speech.json"
     rows: dict[str, dict] = json.loads(out_path.read_text())["rows"] if out_path.is_file() else {}
     models = {"shipped": DEFAULT_MODEL, **{n: work / "runs" / n / f"{n}.safetensors" for n in RUNS}}
@@ -171,10 +135,7 @@ def report(work: Path) -> dict:
         model = load_model(path)
         if model.config.draw_rows is None:  # as it would ship: drawing from its own livelier third
             model.config = dataclasses.replace(model.config, draw_rows=livelier_rows(model))
-        rows[name] = {"validation": {k: v for k, v in measure_unseen(model, speech, SEEDS).as_dict().items()
-                                     if k not in ("files", "seeds")},
-                      "heldout": evaluate_model(model, held, vae, settings=settings, name=name, real=real).as_dict(),
-                      "dev": evaluate_model(model, dev, vae, settings=settings, name=name, real=real_dev).as_dict()}
+        rows[name] = yard.row(model, name)
         print(name, json.dumps(rows[name]), flush=True)
         out_path.write_text(json.dumps({"rows": rows}, indent=2))
     result = {"rows": rows, "choice": choose(rows)}

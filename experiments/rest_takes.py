@@ -16,6 +16,11 @@ round 11's validation speech (ten seeds, the default take), on the held-out read
 data's dev split (``sdt evaluate``), applies the rules written before the runs (:func:`checks`, :func:`choose`,
 :func:`choose_dev`, :func:`choose_better`) and writes ``WORK/rest_takes.json``; ``card`` turns round 16's pick
 into the report that ``tools/ship_default.py WORK`` ships from.
+
+"The shipped model" of rounds 12-16 is round 9's ``vae-std2-speed2-m8-limb5-x2-parts-long``, the default file
+before commit f5e6b82 (``git show f5e6b82^:sdt_core/data/default_model.safetensors``); the runs started from it.
+``DEFAULT_MODEL`` is now round 16's pick, so a report made again from nothing compares against, and trains from,
+that one: copy the older file over ``sdt_core/data/default_model.safetensors`` to redo those rounds as they ran.
 """
 
 from __future__ import annotations
@@ -78,32 +83,39 @@ def build_utterances(work: Path, fixtures: Path) -> None:
 def build_mix(work: Path) -> None:
     """Speaker ``mix``: every training clip of ``benchmark`` and of ``utt`` (the latter's files prefixed ``u_``), with
     the main data's normalisation statistics and its dev split."""
+    join_speakers(work, "mix", (("benchmark", ""), ("utt", "u_")), "benchmark")
+
+
+def join_speakers(work: Path, name: str, parts: tuple[tuple[str, str], ...], stats_from: str) -> None:
+    """Speaker ``name`` in ``WORK/data``: every clip of each prepared speaker of ``parts`` (``(speaker, prefix)``:
+    its files, clip and video ids prefixed so that they cannot collide; the clips hard-linked, not copied), with the
+    normalisation statistics of ``stats_from``. Nothing is done when ``name`` is prepared already."""
     import csv
     import os
 
     data = work / "data"
-    out = data / "mix"
+    out = data / name
     if (out / "stats.json").is_file():
         return
     (out / "clips" / "npz").mkdir(parents=True, exist_ok=True)
     rows = []
-    for speaker, prefix in (("benchmark", ""), ("utt", "u_")):
+    for speaker, prefix in parts:
         with (data / speaker / "processed_137.csv").open() as f:
             for row in csv.DictReader(f):
-                name = Path(row["pose_fn"]).name
-                target = out / "clips" / "npz" / f"{prefix}{name}"
+                clip = Path(row["pose_fn"]).name
+                target = out / "clips" / "npz" / f"{prefix}{clip}"
                 if not target.exists():
                     os.link(data / speaker / row["pose_fn"], target)
-                fn = f"clips/npz/{prefix}{name}"
+                fn = f"clips/npz/{prefix}{clip}"
                 rows.append({**row, "interval_id": prefix + row["interval_id"], "pose_fn": fn, "audio_fn": fn,
-                             "video_fn": prefix + row["video_fn"], "speaker": "mix"})
+                             "video_fn": prefix + row["video_fn"], "speaker": name})
     with (out / "processed_137.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    stats = json.loads((data / "benchmark" / "stats.json").read_text())
+    stats = json.loads((data / stats_from / "stats.json").read_text())
     for entry in stats.values():
-        entry["name"] = "mix"
+        entry["name"] = name
     (out / "stats.json").write_text(json.dumps(stats, indent=1))
 
 
@@ -214,19 +226,45 @@ def _pick(rows: dict[str, dict], runs: list[str], check: Callable[[dict[str, dic
     return {"pick": pick, "passing": passing, "checks": table}
 
 
+class Yardsticks:
+    """What every round's report measures a model on: round 11's validation speech (ten seeds, the default take),
+    the held-out readers' clips and the main data's dev split (``sdt evaluate``, the main data's statistics)."""
+
+    def __init__(self, work: Path) -> None:
+        from sdt_core.dataset.torch_data import ClipDataset
+        from sdt_core.evaluation.report import EvalSettings, JoinedClips, real_clips
+        from sdt_core.formats.checkpoint import load_model
+
+        data = work / "data"
+        stats = ClipDataset(data, "benchmark", "train").stats
+        self.held = JoinedClips([ClipDataset(data, "heldout", s, stats=stats) for s in ("train", "dev")], stats)
+        self.dev = ClipDataset(data, "benchmark", "dev", stats=stats)
+        self.vae, self.settings = load_model(VAE), EvalSettings()
+        self.real, self.real_dev = real_clips(self.held), real_clips(self.dev)
+        self.speech = validation_speech(work / "validation")
+
+    def dev_row(self, model, name: str) -> dict:
+        from sdt_core.evaluation.report import evaluate_model
+
+        return evaluate_model(model, self.dev, self.vae, settings=self.settings, name=name,
+                              real=self.real_dev).as_dict()
+
+    def row(self, model, name: str) -> dict:
+        """``{"validation": UnseenFigures, "heldout": EvalRow, "dev": EvalRow}`` of ``model``, as dicts."""
+        from sdt_core.evaluation.report import evaluate_model
+        from sdt_core.evaluation.unseen import measure_unseen
+
+        return {"validation": {k: v for k, v in measure_unseen(model, self.speech, SEEDS).as_dict().items()
+                               if k not in ("files", "seeds")},
+                "heldout": evaluate_model(model, self.held, self.vae, settings=self.settings, name=name,
+                                          real=self.real).as_dict(),
+                "dev": self.dev_row(model, name)}
+
+
 def report(work: Path) -> dict:
-    from sdt_core.dataset.torch_data import ClipDataset
-    from sdt_core.evaluation.report import EvalSettings, JoinedClips, evaluate_model, real_clips
-    from sdt_core.evaluation.unseen import measure_unseen
     from sdt_core.formats.checkpoint import load_model
 
-    data = work / "data"
-    train_stats = ClipDataset(data, "benchmark", "train").stats
-    held = JoinedClips([ClipDataset(data, "heldout", s, stats=train_stats) for s in ("train", "dev")], train_stats)
-    dev = ClipDataset(data, "benchmark", "dev", stats=train_stats)
-    vae, settings = load_model(VAE), EvalSettings()
-    real, real_dev = real_clips(held), real_clips(dev)
-    speech = validation_speech(work / "validation")
+    yard = Yardsticks(work)
     models = {"shipped": DEFAULT_MODEL, **{n: work / "runs" / n / f"{n}.safetensors" for n in RUNS}}
     models = {n: m for n, m in models.items() if n in ("shipped", *ROUND_12) or m.is_file()}
     out_path = work / "rest_takes.json"
@@ -236,16 +274,13 @@ def report(work: Path) -> dict:
             continue
         model = load_model(path)
         if name in rows:  # measured before the dev split was: only that
-            rows[name]["dev"] = evaluate_model(model, dev, vae, settings=settings, name=name, real=real_dev).as_dict()
+            rows[name]["dev"] = yard.dev_row(model, name)
             out_path.write_text(json.dumps({"rows": rows}, indent=2))
             continue
-        row = {"validation": {k: v for k, v in measure_unseen(model, speech, SEEDS).as_dict().items()
-                              if k not in ("files", "seeds")},
-               "heldout": evaluate_model(model, held, vae, settings=settings, name=name, real=real).as_dict(),
-               "dev": evaluate_model(model, dev, vae, settings=settings, name=name, real=real_dev).as_dict()}
-        rows[name] = row
-        print(name, json.dumps(row), flush=True)
+        rows[name] = yard.row(model, name)
+        print(name, json.dumps(rows[name]), flush=True)
         out_path.write_text(json.dumps({"rows": rows}, indent=2))
+    held = yard.held
     result = {"rows": rows, "choice": {"round 13": choose(rows, "utt"), "round 14": choose(rows, "mix"),
                                        "round 15": choose_dev(rows), "round 16": choose_better(rows)},
               "heldout_clips": len(held)}
