@@ -9,7 +9,8 @@ alongside as the reference, and writes ``OUT_DIR/default_rows_card.json``.
 The default take (``drift``) draws each row uniformly from the whole table. The table holds one code per training
 clip, and many of the shipped model's clips are the start or end of an utterance, where the speaker rests: a take
 that draws such a row is a calm one. This round measures, on the validation speech of round 11
-(``drift_hold.validation_speech``: 27 files that neither card set contains, ten template seeds, the default drift),
+(``drift_hold.validation_speech``: 27 files that neither card set contains, ten template seeds, the default drift
+of the time, every ~4 s),
 the default take drawing from three sets of rows, ordered by the style browser's gesture size (``sdt styles``'
 probe: each row's wrist spread on the first 4.3 s of the demo speech, ``evaluation.style_measures``):
 
@@ -29,34 +30,31 @@ from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import json
 import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
-import torch
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "experiments"))
 
-from drift_hold import SEEDS, validation_speech  # noqa: E402
+from drift_hold import ROUNDS_11_18_TAKE, SEEDS, validation_speech  # noqa: E402
 
 from sdt_core.evaluation.draw_rows import row_sizes, upper_share  # noqa: E402
 from sdt_core.evaluation.unseen import espeak_sentences, measure_unseen  # noqa: E402
 from sdt_core.formats.checkpoint import load_model  # noqa: E402
-from sdt_core.inference.template_choice import TemplateChoice  # noqa: E402
 from sdt_core.models.sdt import SDTModel  # noqa: E402
 
 SHARES = {"all": 1.0, "upper2": 2 / 3, "upper1": 1 / 3}  # name -> the share of rows kept, by size
 
 
 def restricted(model: SDTModel, rows: np.ndarray) -> SDTModel:
-    """A copy of ``model`` whose template table is only ``rows`` (a draw from it is a draw from those rows)."""
-    other = copy.deepcopy(model)
-    bank = other.require_templates()
-    with torch.no_grad():
-        bank.table = torch.nn.Parameter(bank.table.detach()[torch.from_numpy(rows)].clone(), requires_grad=False)
+    """``model`` with its seeded takes drawing from ``rows`` only (``draw_rows``, as a shipped file names them)."""
+    other = copy.copy(model)
+    other.config = dataclasses.replace(model.config, draw_rows=[int(r) for r in rows])
     return other
 
 
@@ -85,7 +83,7 @@ def card(out: Path, model: SDTModel, sizes: np.ndarray, heldout: list[Path]) -> 
             m = restricted(model, set_rows(sizes, name))
             result[name] = {}
             for label, files in (("espeak", speech), ("heldout_readers", heldout)):
-                f = measure_unseen(m, files, SEEDS, template=TemplateChoice("drift")).as_dict()
+                f = measure_unseen(m, files, SEEDS, template=ROUNDS_11_18_TAKE).as_dict()
                 result[name][label] = {k: v for k, v in f.items() if k not in ("files", "seeds")}
                 print(name, label, json.dumps(result[name][label]), flush=True)
     (out / "default_rows_card.json").write_text(json.dumps({"pick": pick, "card": result}, indent=2))
@@ -108,7 +106,7 @@ def main() -> int:
     for name in SHARES:
         rows = set_rows(sizes, name)
         counts[name] = int(rows.size)
-        f = measure_unseen(restricted(model, rows), files, SEEDS, template=TemplateChoice("drift")).as_dict()
+        f = measure_unseen(restricted(model, rows), files, SEEDS, template=ROUNDS_11_18_TAKE).as_dict()
         figures[name] = {k: v for k, v in f.items() if k not in ("files", "seeds")}
         print(name, rows.size, json.dumps(figures[name]), flush=True)
     pick = choose(figures, counts)

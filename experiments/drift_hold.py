@@ -27,6 +27,7 @@ import numpy as np
 import soundfile as sf
 
 from sdt_core.audio.decode import load_audio
+from sdt_core.inference.template_choice import TemplateChoice
 
 REPO = Path(__file__).resolve().parents[1]
 SPEECH = REPO.parent / "shared" / "fixtures" / "speech"
@@ -34,6 +35,9 @@ READING = SPEECH / "rhubarb" / "threelittlekittens_01_rountreesmith.ogg"
 OTHERS = (SPEECH / "arctic" / "arctic_a0007.wav", SPEECH / "rhubarb" / "en_male_watchingtv.ogg",
           SPEECH / "rhubarb" / "cs_female_o_a.ogg")
 SEEDS = tuple(range(10))
+# the default take of rounds 11-18, which their reports measured (round 19 made a 2 s hold the default): pinned, so
+# that those rounds measure the same take when they are run again
+ROUNDS_11_18_TAKE = TemplateChoice.parse("drift:4")
 UTTERANCES = 24
 SR = 16000
 
@@ -118,7 +122,6 @@ def main() -> int:
         return 0
     from sdt_core.evaluation.unseen import measure_unseen
     from sdt_core.formats.checkpoint import load_model
-    from sdt_core.inference.template_choice import TemplateChoice
 
     model = load_model(args.model)
     rows: dict[str, dict] = {}

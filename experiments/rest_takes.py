@@ -35,7 +35,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "experiments"))
 
-from drift_hold import SEEDS, validation_speech  # noqa: E402
+from drift_hold import ROUNDS_11_18_TAKE, SEEDS, validation_speech  # noqa: E402
 from motion_training import BASE, STRIDE, build, sdt, train_one, training_readers  # noqa: E402
 
 from sdt_core.data import DEFAULT_MODEL  # noqa: E402
@@ -227,7 +227,8 @@ def _pick(rows: dict[str, dict], runs: list[str], check: Callable[[dict[str, dic
 
 
 class Yardsticks:
-    """What every round's report measures a model on: round 11's validation speech (ten seeds, the default take),
+    """What every round's report measures a model on: round 11's validation speech (ten seeds, the default take of
+    rounds 11-18, every ~4 s),
     the held-out readers' clips and the main data's dev split (``sdt evaluate``, the main data's statistics)."""
 
     def __init__(self, work: Path) -> None:
@@ -254,7 +255,8 @@ class Yardsticks:
         from sdt_core.evaluation.report import evaluate_model
         from sdt_core.evaluation.unseen import measure_unseen
 
-        return {"validation": {k: v for k, v in measure_unseen(model, self.speech, SEEDS).as_dict().items()
+        return {"validation": {k: v for k, v in measure_unseen(model, self.speech, SEEDS,
+                                                               template=ROUNDS_11_18_TAKE).as_dict().items()
                                if k not in ("files", "seeds")},
                 "heldout": evaluate_model(model, self.held, self.vae, settings=self.settings, name=name,
                                           real=self.real).as_dict(),

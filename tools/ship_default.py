@@ -59,8 +59,6 @@ def ship_model(source: Path, target: Path, name: str, draw_rows: list[int] | Non
     """Write the run's model file to ``target``, named ``name`` inside (a run continued from another
     (``from_run``) kept the name it started with, and the add-on shows the file's own name), with the rows its
     seeded takes draw from (``sdt draw-rows``'s livelier third)."""
-    import dataclasses
-
     from sdt_core.formats.checkpoint import read_header, save_with_config
 
     config = dataclasses.replace(read_header(source).config, name=name, draw_rows=draw_rows)
@@ -107,6 +105,13 @@ def measure_card(model, held_files: list[Path]) -> dict:
             "targets": [list(t) for t in TARGETS], "missed": missed}
 
 
+def draw_rows_entry(model, because: str) -> dict:
+    """The card's record of the rows ``model``'s seeded takes draw from (all of them when it names none)."""
+    rows = model.config.draw_rows
+    return {"rows": len(rows) if rows is not None else model.num_templates, "of": model.num_templates,
+            "because": because, "date": datetime.now(UTC).strftime("%Y-%m-%d")}
+
+
 def remeasure(work: Path, because: str) -> int:
     """Measure the shipped default file again and rewrite the card's ``unseen`` and ``draw_rows`` entries."""
     from sdt_core.formats.checkpoint import load_model
@@ -116,11 +121,8 @@ def remeasure(work: Path, because: str) -> int:
     print(json.dumps(unseen, indent=2))
     card_path = DATA / "default_model.json"
     card = json.loads(card_path.read_text())
-    rows = model.config.draw_rows
     card["unseen"] = unseen
-    card["draw_rows"] = {"rows": len(rows) if rows is not None else model.num_templates,
-                         "of": model.num_templates, "because": because,
-                         "date": datetime.now(UTC).strftime("%Y-%m-%d")}
+    card["draw_rows"] = draw_rows_entry(model, because)
     card_path.write_text(json.dumps(card, indent=2) + "\n")
     print(f"measured the shipped default again -> {card_path}")
     return 0
@@ -171,9 +173,7 @@ def main() -> int:
         "dev": {name: r["dev"] for name, r in report["runs"].items() if "dev" in r},
         "reference": report["reference"],
         "unseen": unseen,
-        "draw_rows": {"rows": len(model.config.draw_rows or []), "of": model.num_templates,
-                      "because": "the highest third by probe gesture size (sdt draw-rows; round 17)",
-                      "date": datetime.now(UTC).strftime("%Y-%m-%d")},
+        "draw_rows": draw_rows_entry(model, "the highest third by probe gesture size (sdt draw-rows; round 17)"),
         "train_clips": report["train_clips"], "heldout_clips": report["heldout_clips"],
         "start": report.get("start"),  # the model the fine-tuning started from, on the same held-out clips
         "training": {"config": config, "prepare_stride": PREPARE_STRIDE, "steps": entry["steps"],

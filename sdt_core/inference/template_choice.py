@@ -144,7 +144,7 @@ def resolve_template(choice: TemplateChoice, table: np.ndarray | None, dim: int,
         row = int(pool[0])
         return ResolvedTemplate(table[row].copy(), {**desc, "row": row, "note": "one row to draw from: no drift"})
     if choice.kind == "drift":
-        drift = TemplateDrift(table, seed, choice.hold_s, choice.ease_s, pool if draw_rows is not None else None)
+        drift = TemplateDrift(table, seed, choice.hold_s, choice.ease_s, pool)
         return ResolvedTemplate(table[drift.rows[0]].copy(), desc, drift)
     if choice.kind == "random":
         row = int(pool[rng.integers(pool.size)])
